@@ -10,6 +10,9 @@ from runtime.errors import ArtifactError
 from runtime.sim import run
 from runtime.stored import robot_from_group, scenario_from_group
 
+#: Certificate arrays up to this many entries (points in ρ, not spectra) are shown in full.
+SHOWN_ARRAY_SIZE = 8
+
 
 def describe(artifact: Artifact) -> str:
     a = artifact.attrs
@@ -21,7 +24,11 @@ def describe(artifact: Artifact) -> str:
     cert = artifact.root.get("certificate").attrs
     lines.append("  certificate:")
     lines += [f"    {k:<28} {_fmt(v)}" for k, v in sorted(cert.items())]
-    notes = artifact.root.get("certificate").items.get("notes", ())
+    arrays = artifact.root.get("certificate").items
+    lines += [f"    {k:<28} {np.array2string(np.asarray(v), precision=6)}"
+              for k, v in sorted(arrays.items())
+              if isinstance(v, np.ndarray) and v.ndim == 1 and v.size <= SHOWN_ARRAY_SIZE]
+    notes = arrays.get("notes", ())
     lines += [f"  note: {note}" for note in notes]
     if artifact.root.has("simulation"):
         for name, case in sorted(artifact.root.get("simulation").items.items()):

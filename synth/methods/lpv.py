@@ -40,6 +40,7 @@ from synth.solvers.lmi_of import (RECONSTRUCTION_SLACK, certify_output_feedback,
                                   lpv_output_feedback)
 from synth.spec import Section, Spec
 from synth.verify import Certificate
+from synth.verify.frozen_bound import frozen_gamma_bound
 
 UNITS = {"deg": np.pi / 180.0, "rad": 1.0, "none": 1.0}
 #: Plant matrices that may be left out of an explicit spec (zero of the implied size).
@@ -311,11 +312,24 @@ def solve(problem: LPVDesignProblem) -> LPVStateFeedback | LPVOutputFeedback:
 
 
 def certify(problem: LPVDesignProblem, solution) -> Certificate:
-    """The closed-loop re-check on the grid ``check_factor`` times finer than the solve grid."""
+    """The closed-loop re-check on the grid ``check_factor`` times finer than the solve grid.
+
+    For ``lpv_of`` also the informational ``gamma_frozen_bound`` (no check): the largest
+    frozen-point LTI H∞ optimum over the solve grid, a lower bound on any γ the LMIs admit
+    (:func:`synth.verify.frozen_bound.frozen_gamma_bound`), attained at ``frozen_bound_point``.
+    """
     t0 = time.perf_counter()
     pts = refined_grid(problem.lpv.grid, problem.options.check_factor)
     cert: LPVCertificate = (certify_state_feedback(solution, pts) if problem.kind == "lpv_sf"
                             else certify_output_feedback(solution, pts))
+    figures, arrays, notes = {}, {}, []
+    if problem.kind == "lpv_of":
+        bound = frozen_gamma_bound(problem.lpv)
+        figures["gamma_frozen_bound"] = bound.gamma
+        arrays["frozen_bound_point"] = bound.point
+        notes += list(bound.skipped)
+        if not bound.rate_box_has_zero:
+            notes.append("gamma_frozen_bound does not bound gamma: the rate box excludes 0")
     _progress(f"{problem.kind}: certificate on {cert.grid_points_checked} points x "
               f"{cert.rate_vertices_checked} rate vertices in {time.perf_counter() - t0:.2f} s")
     return Certificate(
@@ -328,8 +342,9 @@ def certify(problem: LPVDesignProblem, solution) -> Certificate:
                  "max_gain_norm": cert.max_gain_norm, "max_cond_X": cert.max_cond_X,
                  "max_pole_real": cert.max_pole_real,
                  "grid_points_checked": cert.grid_points_checked,
-                 "rate_vertices_checked": cert.rate_vertices_checked},
-        arrays={"worst_point": cert.worst_point, "worst_rate": cert.worst_rate})
+                 "rate_vertices_checked": cert.rate_vertices_checked, **figures},
+        arrays={"worst_point": cert.worst_point, "worst_rate": cert.worst_rate, **arrays},
+        notes=notes)
 
 
 # ---------------------------------------------------------------------------- artifact
@@ -399,10 +414,15 @@ def load(artifact: Artifact):
 
 
 def summary(problem: LPVDesignProblem, solution, cert: Certificate) -> str:
-    """One line: γ, its grid infimum and back-off, and the certificate's figures."""
+    """One line: γ, its grid infimum and back-off, the certificate's figures (and the
+    frozen-point bound for ``lpv_of``)."""
     f = cert.figures
-    return (f"gamma = {solution.gamma:.4f} (grid infimum {solution.gamma_opt:.4f}, backoff "
+    line = (f"gamma = {solution.gamma:.4f} (grid infimum {solution.gamma_opt:.4f}, backoff "
             f"{solution.backoff:g}); certified gamma {f['gamma_certified']:.4f} on "
             f"{int(f['grid_points_checked'])} points x {int(f['rate_vertices_checked'])} rates, "
             f"max LMI eig {f['max_lmi_eig']:.2e}, max |F| {f['max_gain_norm']:.3g}, "
             f"max cond X {f['max_cond_X']:.3g}")
+    if "gamma_frozen_bound" in f:
+        point = np.round(cert.arrays["frozen_bound_point"], 4).tolist()
+        line += f"; frozen-point LTI bound {f['gamma_frozen_bound']:.4f} at rho = {point}"
+    return line
