@@ -20,6 +20,7 @@ import numpy as np
 
 from runtime.lpv_formulas import combine, scale_states, sf_gain
 from synth.errors import InfeasibleError, RankDeficientError
+from synth.solvers.sdp import minimize
 from synth.lpv import (LPVCertificate, LPVProblem, LPVStateFeedback, SolveStats, rate_vertices,
                        refined_grid)
 
@@ -30,6 +31,9 @@ from synth.lpv import (LPVCertificate, LPVProblem, LPVStateFeedback, SolveStats,
 STAGE1_OPTIONS = {"chordal_decomposition_enable": False, "tol_gap_rel": 1e-6,
                   "tol_gap_abs": 1e-6}
 STAGE2_OPTIONS = {"chordal_decomposition_enable": False}
+CLARABEL_TOL = 1e-8                     # Clarabel's default gap and feasibility tolerances
+SOLVERS = ("auto", "clarabel")
+IPM_OPTIMAL = "optimal (structured IPM)"
 
 
 # ----------------------------------------------------------------------------- small helpers
@@ -184,8 +188,27 @@ def cvx_problem(groups, eps: np.ndarray, nv: int, cost: np.ndarray, bounds):
     return cp.Problem(cp.Minimize(cost @ v), cons), v
 
 
-def _solve_stage(groups, eps: np.ndarray, nv: int, cost: np.ndarray, bounds, opts: dict):
-    """Solve :func:`cvx_problem` with Clarabel: (v or None, status, compile_s, solve_s)."""
+def _solve_stage(groups, eps: np.ndarray, nv: int, cost: np.ndarray, bounds, opts: dict,
+                 solver: str):
+    """Solve :func:`cvx_problem`: (v or None, status, compile_s, solve_s).
+
+    ``solver="auto"`` runs the structured interior-point method of :mod:`synth.solvers.sdp`
+    first (a few times faster on gridded LPV problems) and falls back to Clarabel when it
+    does not converge, so Clarabel alone decides infeasibility; ``"clarabel"`` goes
+    straight to Clarabel.  ``opts`` are Clarabel's settings, whose gap and feasibility
+    tolerances the structured method adopts.
+    """
+    ipm_s = 0.0
+    if solver == "auto":
+        t0 = time.perf_counter()
+        res = minimize(groups, eps, nv, cost, bounds,
+                       gap_tol=opts.get("tol_gap_rel", CLARABEL_TOL),
+                       feas_tol=opts.get("tol_feas", CLARABEL_TOL))
+        ipm_s = time.perf_counter() - t0
+        if res.v is not None:
+            status = (IPM_OPTIMAL if res.status == "optimal" else
+                      f"{cp.OPTIMAL_INACCURATE} (structured IPM, objective gap {res.gap:.1e})")
+            return res.v, status, 0.0, ipm_s
     prob, v = cvx_problem(groups, eps, nv, cost, bounds)
     try:
         with warnings.catch_warnings():
@@ -197,25 +220,31 @@ def _solve_stage(groups, eps: np.ndarray, nv: int, cost: np.ndarray, bounds, opt
     stats = prob.solver_stats
     solve_s = stats.solve_time if stats is not None and stats.solve_time is not None else 0.0
     ok = status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and v.value is not None
-    return (np.array(v.value) if ok else None), status, prob.compilation_time or 0.0, solve_s
+    return ((np.array(v.value) if ok else None), status, prob.compilation_time or 0.0,
+            solve_s + ipm_s)
 
 
-def _design_stage(groups, data_scale, margin, nv, cost, bounds, opts):
+def _design_stage(groups, data_scale, margin, nv, cost, bounds, opts, solver):
     """A solve whose point must satisfy the strict LMIs: F ≤ -ε I with ε tied to its scale.
 
     Clarabel's residuals are relative to the size of the solution (max of 1, |v|, |F(v)|),
     which is unknown before solving: solve with ε = margin × data scale, and if the point
-    found is much larger than the data, solve once more with ε = margin × its scale.
+    found is much larger than the data, solve once more with ε = margin × its scale.  The
+    structured method's residuals are at rounding level, but the second solve is kept for
+    it too: a margin relative to the solution's size is what leaves the LMIs slack between
+    grid points (a margin relative to the data alone failed the refined-grid certificate
+    by 1e-5 on a mass-spring-damper output-feedback design).
     """
     eps = margin * data_scale
-    v, status, compile_s, solve_s = _solve_stage(groups, eps, nv, cost, bounds, opts)
+    v, status, compile_s, solve_s = _solve_stage(groups, eps, nv, cost, bounds, opts, solver)
     statuses = [status]
     if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
         return None, statuses, compile_s, solve_s
     if v is not None:
         scale = np.maximum(data_scale, _solution_scale(groups, v))
         if np.any(margin * scale > 2.0 * eps):
-            v2, status, c2, s2 = _solve_stage(groups, margin * scale, nv, cost, bounds, opts)
+            v2, status, c2, s2 = _solve_stage(groups, margin * scale, nv, cost, bounds, opts,
+                                              solver)
             statuses.append(status)
             compile_s, solve_s = compile_s + c2, solve_s + s2
             v = v2 if v2 is not None else v
@@ -242,7 +271,7 @@ class TwoStage:
 
 def solve_two_stage(groups, nv: int, *, cost1: np.ndarray, bounds1, cost2: np.ndarray | None,
                     bounds2, margin: float, solver_options: dict | None, what: str,
-                    stage2_groups=()):
+                    stage2_groups=(), solver: str = "auto"):
     """Stage 1 optimizes performance; stage 2 (if ``cost2`` is given) re-optimizes a
     conditioning objective under the backed-off performance bound.
 
@@ -260,12 +289,12 @@ def solve_two_stage(groups, nv: int, *, cost1: np.ndarray, bounds1, cost2: np.nd
     opts = dict(solver_options or {})
     if cost2 is None:
         v1, statuses, compile_s, solve_s = _design_stage(
-            groups, data_scale, margin, nv, cost1, bounds1, {**STAGE1_OPTIONS, **opts})
+            groups, data_scale, margin, nv, cost1, bounds1, {**STAGE1_OPTIONS, **opts}, solver)
     else:
         # Stage 1 only estimates γ_opt, an infimum typically approached as X turns singular
         # (the point found is huge): a full margin there would only bias γ_opt upwards.
         v1, st, compile_s, solve_s = _solve_stage(groups, 1e-2 * margin * data_scale, nv, cost1,
-                                                  bounds1, {**STAGE1_OPTIONS, **opts})
+                                                  bounds1, {**STAGE1_OPTIONS, **opts}, solver)
         statuses = [st]
     if v1 is None:
         raise InfeasibleError(
@@ -279,7 +308,7 @@ def solve_two_stage(groups, nv: int, *, cost1: np.ndarray, bounds1, cost2: np.nd
     scale2 = np.concatenate([data_scale, [max(1.0, float(np.max(np.abs(r[:, 0]))))
                                           for r, _, _ in extra]])
     v2, st2, c2, s2 = _design_stage(list(groups) + extra, scale2, margin, nv, cost2, bounds2(v1),
-                                    {**STAGE2_OPTIONS, **opts})
+                                    {**STAGE2_OPTIONS, **opts}, solver)
     if st2[0] in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
         raise InfeasibleError(
             f"{what}: the LMIs hold only with margins below {margin:g} of their scale "
@@ -403,7 +432,8 @@ def sf_lmis(problem: LPVProblem) -> SFAssembly:
 
 def lpv_state_feedback(problem: LPVProblem, *, backoff: float = 1.15, margin: float = 1e-6,
                        certify: bool = True, check_grid: np.ndarray | None = None,
-                       solver_options: dict | None = None) -> LPVStateFeedback:
+                       solver_options: dict | None = None,
+                       solver: str = "auto") -> LPVStateFeedback:
     """Gridded LPV state-feedback H∞ synthesis, Eqs. (3.31)–(3.33).
 
     (3.31) is imposed, after a Schur complement on its -γ²I block, as
@@ -435,6 +465,9 @@ def lpv_state_feedback(problem: LPVProblem, *, backoff: float = 1.15, margin: fl
         Run :func:`certify_state_feedback` on ``check_grid`` (default: the refined grid).
     solver_options : dict, optional
         Passed to Clarabel through cvxpy.
+    solver : {"auto", "clarabel"}
+        "auto": the structured interior-point method, Clarabel if it does not converge
+        (see :func:`_solve_stage`).
 
     Returns
     -------
@@ -467,7 +500,7 @@ def lpv_state_feedback(problem: LPVProblem, *, backoff: float = 1.15, margin: fl
     res = solve_two_stage(
         groups, nv, cost1=unit(nv, ih, -1.0), bounds1=[(it, 0.0, 0.0), (ih, 0.0, None)],
         cost2=None if backoff == 1.0 else unit(nv, it, -1.0), bounds2=bounds2, margin=margin,
-        solver_options=solver_options, what="LPV state feedback (3.33)")
+        solver_options=solver_options, what="LPV state feedback (3.33)", solver=solver)
     v1, v = res.v1, res.v
     if v1[ih] <= 0.0:
         raise InfeasibleError("LPV state feedback (3.33): the LMIs only hold as γ → ∞ on this "
