@@ -35,7 +35,7 @@ from synth.methods.game import read_controller_period
 from synth.problems.quasi_lpv import quasi_lpv_problem
 from synth.robot_spec import read_robot
 from synth.scenario_spec import SimulationPlan, read_simulation
-from synth.solvers.lmi import certify_state_feedback, lpv_state_feedback
+from synth.solvers.lmi import SOLVERS, certify_state_feedback, lpv_state_feedback
 from synth.solvers.lmi_of import (RECONSTRUCTION_SLACK, certify_output_feedback,
                                   lpv_output_feedback)
 from synth.spec import Section, Spec
@@ -66,6 +66,9 @@ class SynthesisOptions:
         (``synth.solvers.lmi_of``), margin for the LMIs between grid points.
     check_factor : int
         The certificate's grid is this many times finer than the solve grid.
+    solver : str
+        "auto" (structured interior-point method, Clarabel if it does not converge) or
+        "clarabel" (``synth.solvers.lmi.SOLVERS``).
     """
 
     backoff: float
@@ -73,6 +76,7 @@ class SynthesisOptions:
     constant_hat: bool
     reconstruction_slack: float
     check_factor: int
+    solver: str
 
 
 @dataclass(frozen=True)
@@ -230,7 +234,8 @@ def _read_options(root: Section, kind: str) -> SynthesisOptions:
         constant_hat=s.boolean("constant_hat", False) if kind == "lpv_of" else False,
         reconstruction_slack=s.number("reconstruction_slack", RECONSTRUCTION_SLACK, min=0.0,
                                       max=0.5) if kind == "lpv_of" else 0.0,
-        check_factor=s.integer("check_factor", 2, min=2, max=8))
+        check_factor=s.integer("check_factor", 2, min=2, max=8),
+        solver=s.string("solver", "auto", choices=SOLVERS))
     s.finish()
     return options
 
@@ -298,11 +303,13 @@ def solve(problem: LPVDesignProblem) -> LPVStateFeedback | LPVOutputFeedback:
               f"{lpv.m} parameter(s), assembling and solving ...")
     t0 = time.perf_counter()
     if problem.kind == "lpv_sf":
-        design = lpv_state_feedback(lpv, backoff=o.backoff, margin=o.margin, certify=False)
+        design = lpv_state_feedback(lpv, backoff=o.backoff, margin=o.margin, certify=False,
+                                    solver=o.solver)
     else:
         design = lpv_output_feedback(lpv, backoff=o.backoff, margin=o.margin,
                                      constant_hat=o.constant_hat,
-                                     reconstruction_slack=o.reconstruction_slack, certify=False)
+                                     reconstruction_slack=o.reconstruction_slack, certify=False,
+                                     solver=o.solver)
     s = design.stats
     _progress(f"{problem.kind}: {s.n_lmis} LMIs, {s.n_vars} variables; assembly {s.assembly_s:.2f} s, "
               f"compile {s.compile_s:.2f} s, solve {s.solve_s:.2f} s, total "
@@ -366,7 +373,7 @@ def store(problem: LPVDesignProblem, solution, root: Group) -> None:
     prob.items["synthesis"] = Group({"backoff": o.backoff, "margin": o.margin,
                                      "constant_hat": o.constant_hat,
                                      "reconstruction_slack": o.reconstruction_slack,
-                                     "check_factor": o.check_factor})
+                                     "check_factor": o.check_factor, "solver": o.solver})
     if isinstance(model, QuasiLPVPlant):
         prob.items["robot"] = robot_to_group(model.robot)
         prob.items["quasi_lpv"] = Group({}, {"rho_states": np.array(model.rho_states),
@@ -399,7 +406,7 @@ def load(artifact: Artifact):
     options = SynthesisOptions(float(opts.get("backoff", s.backoff)), float(opts.get("margin", 1e-6)),
                                bool(opts.get("constant_hat", False)),
                                float(opts.get("reconstruction_slack", 0.0)),
-                               int(opts.get("check_factor", 2)))
+                               int(opts.get("check_factor", 2)), str(opts.get("solver", "auto")))
     of = s.kind == "lpv_of"
     plant = s.plant if of else (lambda pts: state_feedback_form(s.plant(pts)))
     lpv = LPVProblem(s.names, s.grid, s.rate_bounds, plant, s.basis, s.basis_y)

@@ -13,7 +13,7 @@ from runtime.laws.base import Measurement
 from runtime.lpv_plant import ExpressionBasis
 from synth.cli import main
 from synth.errors import SpecError
-from synth.methods.lpv import load
+from synth.methods.lpv import load, solve
 from synth.solvers.lmi import gain_at
 from synth.solvers.lmi_of import controller_at
 from tests.unit.kind_spec_helpers import built, dump, read, rewritten, set_item, with_changes
@@ -60,11 +60,26 @@ def test_explicit_spec_reads_grid_rates_and_units():
     ((("basis",), ["1", "cos(phi)"]), "basis.1"),
     ((("plant", "A"), [[0, "__import__('os').system('true')"], [-1, -1]]), "plant.A.0.1"),
     ((("basis",), ["(lambda: 1)()"]), "basis.0"),
+    ((("synthesis", "solver"), "mosek"), "synthesis.solver"),
 ])
 def test_bad_fields_give_located_spec_errors(change, where):
     with pytest.raises(SpecError) as err:
         read(with_changes(SF_SPEC, change))
     assert where in str(err.value)
+
+
+def test_both_solvers_reach_the_same_design():
+    # Clarabel alone is the reference for the structured interior-point method.
+    designs = []
+    for solver in ("auto", "clarabel"):
+        problem = read(with_changes(SF_SPEC, (("synthesis", "solver"), solver)))
+        assert problem.options.solver == solver
+        designs.append(solve(problem))
+    auto, clarabel = designs
+    assert "structured IPM" in auto.stats.status[0]
+    assert "structured IPM" not in " ".join(clarabel.stats.status)
+    assert auto.gamma_opt == pytest.approx(clarabel.gamma_opt, rel=1e-5)
+    assert auto.gamma == pytest.approx(clarabel.gamma, rel=1e-5)
 
 
 def test_basis_gradient_matches_finite_differences():
