@@ -288,8 +288,12 @@ def solve_two_stage(groups, nv: int, *, cost1: np.ndarray, bounds1, cost2: np.nd
     data_scale = np.array([max(1.0, float(np.max(np.abs(r[:, 0])))) for r, _, _ in groups])
     opts = dict(solver_options or {})
     if cost2 is None:
-        v1, statuses, compile_s, solve_s = _design_stage(
-            groups, data_scale, margin, nv, cost1, bounds1, {**STAGE1_OPTIONS, **opts}, solver)
+        # A single stage is the optimum itself, often an infimum approached by a huge point:
+        # a margin relative to that point's size (the second solve of _design_stage) would
+        # change the problem (γ 0.91 -> 600 on Wu96), so the margin is relative to the data.
+        v1, st, compile_s, solve_s = _solve_stage(groups, margin * data_scale, nv, cost1,
+                                                  bounds1, {**STAGE1_OPTIONS, **opts}, solver)
+        statuses = [st]
     else:
         # Stage 1 only estimates γ_opt, an infimum typically approached as X turns singular
         # (the point found is huge): a full margin there would only bias γ_opt upwards.

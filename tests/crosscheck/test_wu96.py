@@ -113,8 +113,6 @@ def test_gamma_above_frozen_and_rate_free_bounds(design):
     P = control.ss(p["A"], np.hstack([p["B1"], p["B2"]]), np.vstack([p["C1"], p["C2"]]),
                    np.block([[p["D11"], p["D12"]], [p["D21"], np.zeros((2, 2))]]))
     frozen = control.hinfsyn(P, 2, 2)[2]
-    # γ_opt is the stage-1 estimate; backoff 1 would re-solve it at a margin relative to
-    # the (huge, near-singular) point found, which is a different problem.
-    still = lpv_output_feedback(problem(rate=0.0), backoff=1.02, certify=False)
+    still = lpv_output_feedback(problem(rate=0.0), backoff=1.0, certify=False)
     assert frozen <= still.gamma_opt * (1 + 1e-3)
     assert still.gamma_opt < design.gamma_opt            # the rate terms cost performance
