@@ -1,7 +1,9 @@
 """Pure-numpy formulas of the gridded LPV laws, shared by synthesis and the runtime.
 
 X(ρ) = Σ φ_i(ρ) X_i (Eqs. 3.32, 3.43), the state-feedback gain of Eq. (3.31), and the
-output-feedback controller (3.35) rebuilt from X(ρ), Y(ρ), Ẏ by (3.39)–(3.42).  They live
+output-feedback controller (3.35) rebuilt from X(ρ), Y(ρ), Ẏ by (3.39)–(3.42): stacked over
+many points (:func:`of_controller_at`), or at one point with everything that does not depend
+on ρ, ρ̇ computed once (:func:`of_constant_terms`, :func:`of_controller_point`).  They live
 in ``runtime`` because the online laws (``runtime.laws.lpv``) evaluate exactly what the
 design certified; ``synth.solvers.lmi`` and ``synth.solvers.lmi_of`` import them from here.
 """
@@ -89,6 +91,38 @@ def parrott_dk(D11: np.ndarray, D12: np.ndarray, D21: np.ndarray, gamma: float) 
     return T(V12t) @ (Kt / s12[..., :, None] / s21[..., None, :]) @ T(U21)
 
 
+def _blocks(Dcl: np.ndarray, gamma: float):
+    """(-γI of size k, zeros of r × c) stacked like Dcl: the fillers of (3.40)–(3.42)."""
+    lead = Dcl.shape[:-2]
+    return (lambda k: -gamma * np.broadcast_to(np.eye(k), lead + (k, k)),
+            lambda r, c: np.zeros(lead + (r, c)))
+
+
+def _bh_lhs(D21: np.ndarray, Dcl: np.ndarray, gamma: float) -> np.ndarray:
+    """Left-hand side of the linear system (3.40) whose first block row solves for B̂_Kᵀ."""
+    ny, nw = D21.shape[-2:]
+    gI, z = _blocks(Dcl, gamma)
+    nz = Dcl.shape[-2]
+    return np.block([[z(ny, ny), D21, z(ny, nz)], [T(D21), gI(nw), T(Dcl)],
+                     [z(nz, ny), Dcl, gI(nz)]])
+
+
+def _ch_lhs(D12: np.ndarray, Dcl: np.ndarray, gamma: float) -> np.ndarray:
+    """Left-hand side of the linear system (3.41) whose first block row solves for Ĉ_K."""
+    nz, nu = D12.shape[-2:]
+    gI, z = _blocks(Dcl, gamma)
+    nw = Dcl.shape[-1]
+    return np.block([[z(nu, nu), T(D12), z(nu, nw)], [D12, gI(nz), Dcl],
+                     [z(nw, nu), T(Dcl), gI(nw)]])
+
+
+def _ah_weight(Dcl: np.ndarray, gamma: float) -> np.ndarray:
+    """The middle matrix Q = [[-γI, D_clᵀ], [D_cl, -γI]] of Eq. (3.42), inverted there."""
+    nz, nw = Dcl.shape[-2:]
+    gI, _ = _blocks(Dcl, gamma)
+    return np.block([[gI(nw), T(Dcl)], [Dcl, gI(nz)]])
+
+
 def of_controller(A, B1, B2, C1, C2, D11, D12, D21, X, Y, Ydot, gamma: float,
                   hat: ControllerHat | None = None) -> LPVController:
     """Controller (3.35) from X(ρ), Y(ρ), Ẏ(ρ, ρ̇) by (3.39)–(3.42) and the A_K, B_K, C_K formulas.
@@ -98,28 +132,23 @@ def of_controller(A, B1, B2, C1, C2, D11, D12, D21, X, Y, Ydot, gamma: float,
     the module docstring).  With ``hat`` the constant Â_K, B̂_K, Ĉ_K, D_K are used instead
     of (3.39)–(3.42).
     """
-    ny, nw = D21.shape[-2:]
-    nz, nu = D12.shape[-2:]
+    ny = D21.shape[-2]
+    nu = D12.shape[-1]
     if hat is None:
         DK = parrott_dk(D11, D12, D21, gamma)
     else:
         DK = np.broadcast_to(hat.D, D11.shape[:-2] + hat.D.shape)
     Dcl = D11 + D12 @ DK @ D21
-    gI = lambda k: -gamma * np.broadcast_to(np.eye(k), Dcl.shape[:-2] + (k, k))  # noqa: E731
-    z = lambda r, c: np.zeros(Dcl.shape[:-2] + (r, c))  # noqa: E731
     C1c = C1 + D12 @ DK @ C2
     B1c = B1 + B2 @ DK @ D21
     if hat is None:
-        lhs = np.block([[z(ny, ny), D21, z(ny, nz)], [T(D21), gI(nw), T(Dcl)],
-                        [z(nz, ny), Dcl, gI(nz)]])                                   # (3.40)
-        Bh = T(np.linalg.solve(lhs, -np.concatenate([C2, T(B1) @ X, C1c], axis=-2))[..., :ny, :])
-        lhs = np.block([[z(nu, nu), T(D12), z(nu, nw)], [D12, gI(nz), Dcl],
-                        [z(nw, nu), T(Dcl), gI(nw)]])                                # (3.41)
-        Ch = np.linalg.solve(lhs, -np.concatenate([T(B2), C1 @ Y, T(B1c)], axis=-2))[..., :nu, :]
-        Qm = np.block([[gI(nw), T(Dcl)], [Dcl, gI(nz)]])
+        rhs = -np.concatenate([C2, T(B1) @ X, C1c], axis=-2)
+        Bh = T(np.linalg.solve(_bh_lhs(D21, Dcl, gamma), rhs)[..., :ny, :])             # (3.40)
+        rhs = -np.concatenate([T(B2), C1 @ Y, T(B1c)], axis=-2)
+        Ch = np.linalg.solve(_ch_lhs(D12, Dcl, gamma), rhs)[..., :nu, :]                # (3.41)
         left = np.concatenate([X @ B1 + Bh @ D21, T(C1c)], axis=-1)
         right = np.concatenate([T(B1c), C1 @ Y + D12 @ Ch], axis=-2)
-        Ah = -T(A + B2 @ DK @ C2) + left @ np.linalg.solve(Qm, right)               # (3.42)
+        Ah = -T(A + B2 @ DK @ C2) + left @ np.linalg.solve(_ah_weight(Dcl, gamma), right)  # (3.42)
     else:
         Ah, Bh, Ch = hat.A, hat.B, hat.C
     Yinv = np.linalg.inv(Y)
@@ -145,12 +174,16 @@ def scale_states(d: np.ndarray, A=None, B=None, C=None):
 
 def scaled_plant(p: dict, d: np.ndarray, su: np.ndarray, sy: np.ndarray) -> dict:
     """Plant stacks of Eq. (3.34) in x = T x̃, u = S_u ũ, ỹ = S_y y (T = diag d, S_u = diag su,
-    S_y = diag sy): the balanced coordinates the output-feedback controller is rebuilt in."""
-    A, B1, C1 = scale_states(d, p["A"], p["B1"], p["C1"])
+    S_y = diag sy): the balanced coordinates the output-feedback controller is rebuilt in.
+    ``p`` may omit A (the ρ-independent blocks of :func:`of_constant_terms`)."""
+    B1, C1 = scale_states(d, B=p["B1"], C=p["C1"])
     (B2,) = scale_states(d, B=p["B2"] * su)
     (C2,) = scale_states(d, C=sy[:, None] * p["C2"])
-    return dict(A=A, B1=B1, B2=B2, C1=C1, C2=C2, D11=p["D11"], D12=p["D12"] * su,
-                D21=sy[:, None] * p["D21"])
+    out = dict(B1=B1, B2=B2, C1=C1, C2=C2, D11=p["D11"], D12=p["D12"] * su,
+               D21=sy[:, None] * p["D21"])
+    if "A" in p:
+        (out["A"],) = scale_states(d, A=p["A"])
+    return out
 
 
 def quasi_lpv_a(robot, q, qd) -> np.ndarray:
@@ -159,8 +192,7 @@ def quasi_lpv_a(robot, q, qd) -> np.ndarray:
     ``robot`` is a :class:`runtime.robots.PlanarArm` (the nominal model M0, C0).
     """
     n = robot.n
-    A = np.zeros((2 * n, 2 * n))
-    A[:n, n:] = np.eye(n)
+    A = np.eye(2 * n, k=n)                                # [[0, I], [0, 0]]
     A[n:, n:] = -np.linalg.solve(robot.mass_matrix(q), robot.coriolis_matrix(q, qd))
     return A
 
@@ -194,3 +226,144 @@ def of_controller_at(p: dict, phi, psi, dpsi, rho_dot, X, Y, state_scaling, inpu
     K = of_controller(*(ps[k] for k in ("A", "B1", "B2", "C1", "C2", "D11", "D12", "D21")),
                       combine(phi, Xc), combine(psi, Yc), Ydot, gamma, hat)
     return LPVController(K.AK, K.BK * sy, su[:, None] * K.CK, su[:, None] * K.DK * sy)
+
+
+@dataclass(frozen=True)
+class AffineBlocks:
+    """Matrices affine in basis weights w, M(w) = M_0 + Σ_i w_i M_i, evaluated together.
+
+    ``coeffs`` (1 + M, total) holds every matrix's M_0, M_1, …, M_M flattened side by side;
+    ``blocks`` gives each matrix's name, start, stop and shape in a row.
+    """
+
+    coeffs: np.ndarray
+    blocks: tuple
+
+    def at(self, w: np.ndarray) -> dict[str, np.ndarray]:
+        """Every M(w) at the weights w (M,), by name."""
+        row = self.coeffs[0] + w @ self.coeffs[1:]
+        return {name: row[a:b].reshape(shape) for name, a, b, shape in self.blocks}
+
+
+def affine_blocks(constant: dict, linear: list[dict]) -> AffineBlocks:
+    """:class:`AffineBlocks` from the parts M_0 (``constant``) and M_i (``linear[i]``), by name."""
+    blocks, start = [], 0
+    for name, value in constant.items():
+        blocks.append((name, start, start + value.size, value.shape))
+        start += value.size
+    coeffs = np.stack([np.concatenate([np.ravel(part[name]) for name in constant])
+                       for part in [constant, *linear]])
+    return AffineBlocks(coeffs, tuple(blocks))
+
+
+@dataclass(frozen=True)
+class OFConstantTerms:
+    """What the controller (3.35) needs that does not depend on (ρ, ρ̇) (:func:`of_constant_terms`).
+
+    In balanced coordinates, with B̂_K = B0 - (G X)ᵀ and Ĉ_K = C0 - H Y the solutions of the
+    constant systems (3.40), (3.41), and W = Q⁻¹ of (3.42):
+
+    ``x``, affine in φ: X, XB2 = X B2, E = X B2 D_K C2 - B̂_K C2, BK = (B̂_K - X B2 D_K) S_y
+    and L = X B1 + B̂_K D21;
+    ``y``, affine in ψ: Y, Ch = Ĉ_K, CK = S_u (D_K C2 Y - Ĉ_K), and with
+    V = W [B1cᵀ; C1 Y + D12 Ĉ_K] split after its first nw rows, R = V_1 and
+    Ah = C1cᵀ V_2 - (B2 D_K C2)ᵀ, so that Â_K = Ah - Aᵀ + L R.
+    With ``hat`` (the book's constant variant) B̂_K, Ĉ_K are constant, Ah = Â_K, and there
+    are no L, R.  ``Y`` (My, n²) are the coefficients of Ẏ, ``a_scale`` maps A to T⁻¹AT,
+    ``DK_plant`` is S_u D_K S_y.
+    """
+
+    x: AffineBlocks
+    y: AffineBlocks
+    Y: np.ndarray
+    a_scale: np.ndarray
+    DK_plant: np.ndarray
+    hat: ControllerHat | None
+
+
+def of_constant_terms(p: dict, X, Y, state_scaling, input_scaling, output_scaling, gamma: float,
+                      hat: ControllerHat | None = None) -> OFConstantTerms:
+    """The ρ-independent part of :func:`of_controller_at` for a plant whose only varying block is A.
+
+    ``p`` holds the constant blocks B1, B2, C1, C2, D11, D12, D21 of Eq. (3.34), each 2-D;
+    the other arguments are those of :func:`of_controller_at`.  D_K is the Parrott
+    completion (3.39) (or ``hat.D``); the systems (3.40), (3.41) and the weight Q of (3.42)
+    do not depend on ρ and are solved once, which leaves every term of the A_K, B_K, C_K
+    formulas affine in X(ρ) or Y(ρ) (:class:`OFConstantTerms`) for
+    :func:`of_controller_point`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> p = dict(B1=np.array([[1.0, 0.0]]), B2=np.ones((1, 1)), C1=np.array([[1.0], [0.0]]),
+    ...          C2=np.ones((1, 1)), D11=np.zeros((2, 2)), D12=np.array([[0.0], [1.0]]),
+    ...          D21=np.array([[0.0, 1.0]]))
+    >>> X, Y, one = 2.0 * np.ones((1, 1, 1)), np.ones((1, 1, 1)), np.ones(1)
+    >>> terms = of_constant_terms(p, X, Y, one, one, one, 5.0)
+    >>> A = -np.ones((1, 1))
+    >>> K = of_controller_point(terms, A, one, one, np.zeros((1, 1)), np.zeros(1))
+    >>> stacks = {k: v[None] for k, v in dict(p, A=A).items()}
+    >>> ref = of_controller_at(stacks, one[None], one[None], np.zeros((1, 1, 1)), np.zeros((1, 1)),
+    ...                        X, Y, one, one, one, 5.0)
+    >>> bool(np.allclose(K.AK, ref.AK[0]) and np.allclose(K.CK, ref.CK[0]))
+    True
+    """
+    d = np.asarray(state_scaling, float)
+    su, sy = np.asarray(input_scaling, float), np.asarray(output_scaling, float)
+    ps = scaled_plant(p, d, su, sy)
+    B1, B2, C1, C2, D11, D12, D21 = (ps[k] for k in ("B1", "B2", "C1", "C2", "D11", "D12", "D21"))
+    n, (ny, nw), (nz, nu) = d.size, D21.shape, D12.shape
+    dd = np.multiply.outer(d, d)
+    Xc, Yc = X * dd, Y / dd
+    DK = parrott_dk(D11, D12, D21, gamma) if hat is None else hat.D              # (3.39)
+    BDC = B2 @ DK @ C2
+    Z = np.zeros((n, n))
+    if hat is None:
+        Dcl = D11 + D12 @ DK @ D21
+        C1c, B1c = C1 + D12 @ DK @ C2, B1 + B2 @ DK @ D21
+        S = np.linalg.inv(_bh_lhs(D21, Dcl, gamma))[:ny]                         # (3.40)
+        B0, G = -T(S[:, :ny] @ C2 + S[:, ny + nw:] @ C1c), S[:, ny:ny + nw] @ T(B1)
+        S = np.linalg.inv(_ch_lhs(D12, Dcl, gamma))[:nu]                         # (3.41)
+        C0, H = -(S[:, :nu] @ T(B2) + S[:, nu + nz:] @ T(B1c)), S[:, nu:nu + nz] @ C1
+        W = np.linalg.inv(_ah_weight(Dcl, gamma))                                # (3.42)
+    else:
+        B0, G, C0, H = hat.B, np.zeros((ny, n)), hat.C, np.zeros((nu, n))
+
+    def x_blocks(X, Bh):
+        out = dict(X=X, XB2=X @ B2, E=X @ BDC - Bh @ C2, BK=(Bh - X @ B2 @ DK) * sy)
+        return out if hat is not None else dict(out, L=X @ B1 + Bh @ D21)
+
+    def y_blocks(Y, Ch, c):
+        out = dict(Y=Y, Ch=Ch, CK=su[:, None] * (DK @ C2 @ Y - Ch))
+        if hat is not None:
+            return dict(out, Ah=c * hat.A)
+        V = W @ np.concatenate([c * T(B1c), C1 @ Y + D12 @ Ch])
+        return dict(out, R=V[:nw], Ah=T(C1c) @ V[nw:] - c * T(BDC))
+
+    return OFConstantTerms(
+        affine_blocks(x_blocks(Z, B0), [x_blocks(Xi, -T(G @ Xi)) for Xi in Xc]),
+        affine_blocks(y_blocks(Z, C0, 1.0), [y_blocks(Yi, -H @ Yi, 0.0) for Yi in Yc]),
+        Yc.reshape(-1, n * n), d[None, :] / d[:, None], su[:, None] * DK * sy, hat)
+
+
+def of_controller_point(terms: OFConstantTerms, A, phi, psi, dpsi, rho_dot) -> LPVController:
+    """Controller (3.35) at one (ρ, ρ̇) from :func:`of_constant_terms`, in plant units.
+
+    ``A`` (n, n) is the plant's A(ρ); φ (Mx,), ψ (My,), ∂ψ/∂ρ (My, m) the bases at ρ and
+    ``rho_dot`` (m,).  Equal to :func:`of_controller_at` at that point up to round-off:
+    the same (3.39)–(3.42) and A_K, B_K, C_K formulas with their constant parts solved in
+    advance, and one factorization of N = X - Y⁻¹ for A_K and B_K.
+    """
+    t = terms
+    n = A.shape[-1]
+    As = A * t.a_scale
+    x, y = t.x.at(phi), t.y.at(psi)
+    X, Y = x["X"], y["Y"]
+    Ydot = ((dpsi @ rho_dot) @ t.Y).reshape(n, n)
+    Yinv = np.linalg.inv(Y)
+    # Â_K + Y⁻¹Ẏ - X(A - B2 D_K C2)Y - B̂_K C2 Y - X B2 Ĉ_K, the bracket of the A_K formula
+    core = y["Ah"] + (x["E"] - X @ As) @ Y - x["XB2"] @ y["Ch"] + Yinv @ Ydot
+    if t.hat is None:
+        core += x["L"] @ y["R"] - As.T                                  # Â_K of (3.42)
+    sol = np.linalg.solve(X - Yinv, np.concatenate([core, x["BK"]], axis=1))
+    return LPVController(-sol[:, :n] @ Yinv, sol[:, n:], y["CK"] @ Yinv, t.DK_plant.copy())

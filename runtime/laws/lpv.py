@@ -5,8 +5,9 @@ State feedback: u = F(ρ) x with F(ρ) = -(B2ᵀ X(ρ)⁻¹ + C2) (law after Eq.
 
 Output feedback: the dynamic controller (3.35), ẋ_K = A_K x_K + B_K y, u = C_K x_K + D_K y,
 rebuilt at every sample from X(ρ), Y(ρ) and Ẏ(ρ, ρ̇) by (3.39)–(3.42)
-(:func:`runtime.lpv_formulas.of_controller_at`) and discretized at the control period by the
-bilinear (Tustin) rule of the frozen A_K:
+(:func:`runtime.lpv_formulas.of_controller_point`, with what does not depend on ρ, ρ̇
+computed at load) and discretized at the control period by the bilinear (Tustin) rule of the
+frozen A_K:
 
     x_K ← (I - h A_K/2)⁻¹ [(I + h A_K/2) x_K + h B_K y].
 
@@ -30,6 +31,7 @@ Where ρ comes from:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -37,8 +39,9 @@ from runtime.artifact import Artifact, Group
 from runtime.errors import ArtifactError, ExpressionError
 from runtime.laws.base import Measurement
 from runtime.laws.game import number_attr, positive_period
-from runtime.lpv_formulas import (ControllerHat, LPVController, combine, of_controller_at,
-                                  sf_gain, state_feedback_form)
+from runtime.lpv_formulas import (ControllerHat, LPVController, combine, of_constant_terms,
+                                  of_controller_at, of_controller_point, quasi_lpv_a, sf_gain,
+                                  state_feedback_form)
 from runtime.lpv_plant import ExpressionBasis, ExpressionPlant, QuasiLPVPlant
 from runtime.stored import robot_from_group
 
@@ -60,7 +63,7 @@ def _vector(name: str, value, size: int) -> np.ndarray:
     if value is None:
         raise ValueError(f"this LPV law needs Measurement.{name} ({size} values)")
     arr = np.asarray(value, float).reshape(-1)
-    if arr.size != size or not np.all(np.isfinite(arr)):
+    if arr.size != size or not np.isfinite(arr).all():
         raise ValueError(f"Measurement.{name} must hold {size} finite values, got {arr.size}")
     return arr
 
@@ -110,8 +113,57 @@ class LPVStateFeedbackLaw:
         return self.control(measurement.q, measurement.rho)
 
 
+class PointExpressions:
+    """Expressions over ``names`` evaluated at one parameter value, the constant ones once."""
+
+    def __init__(self, exprs, names):
+        self.names = tuple(names)
+        exprs = tuple(exprs)
+        self.constant = np.array([0.0 if e.variables else e.evaluate({}) for e in exprs])
+        self.varying = tuple((i, e) for i, e in enumerate(exprs) if e.variables)
+
+    def at(self, rho: np.ndarray) -> np.ndarray:
+        """The values at ρ (m,), evaluated as the stacked callables do at one point."""
+        env = {name: rho[j:j + 1] for j, name in enumerate(self.names)}
+        out = self.constant.copy()
+        for i, e in self.varying:
+            out[i] = e.evaluate(env)[0]
+        return out
+
+
+@dataclass(frozen=True)
+class PlantSplit:
+    """A plant of Eq. (3.34) whose only ρ-dependent block is A: the constant blocks, and A(ρ)."""
+
+    constant: dict[str, np.ndarray]
+    a_at: Callable[[np.ndarray], np.ndarray]
+
+
+def plant_split(plant) -> PlantSplit | None:
+    """The :class:`PlantSplit` of a robot-derived or expression plant; ``None`` when a block
+    other than A depends on ρ (or the plant is another callable)."""
+    if isinstance(plant, QuasiLPVPlant):
+        return PlantSplit(dict(plant.constants),
+                          lambda rho: quasi_lpv_a(plant.robot, *plant.configuration(rho)))
+    if not isinstance(plant, ExpressionPlant):
+        return None
+    blocks = {k: m for k, m in plant.matrices.items() if k != "A"}
+    if any(e.variables for m in blocks.values() for e in m.entries):
+        return None
+    a, entries = plant.matrices["A"], PointExpressions(plant.matrices["A"].entries, plant.names)
+    constant = {k: PointExpressions(m.entries, plant.names).constant.reshape(m.rows, m.cols)
+                for k, m in blocks.items()}
+    return PlantSplit(constant, lambda rho: entries.at(rho).reshape(a.rows, a.cols))
+
+
 class LPVOutputFeedbackLaw:
     """The dynamic controller (3.35) rebuilt online, bilinear discretization (module docstring).
+
+    Where the plant's only ρ-dependent block is A (:func:`plant_split`), everything else —
+    the constant blocks, D_K, the constant parts of (3.40)–(3.42), the basis functions and
+    gradients that are constant — is computed once here and each sample runs
+    :func:`runtime.lpv_formulas.of_controller_point`; otherwise each sample runs the
+    stacked :func:`runtime.lpv_formulas.of_controller_at` at one point.
 
     Parameters
     ----------
@@ -140,7 +192,16 @@ class LPVOutputFeedbackLaw:
         self.gamma, self.hat = float(gamma), hat
         self.dt = positive_period(dt)
         self.m = len(basis_x.names)
-        self.x_k = np.zeros(self.X.shape[-1])
+        n = self.X.shape[-1]
+        self.x_k = np.zeros(n)
+        self.eye = np.eye(n)
+        split = plant_split(plant)
+        self.a_at = None if split is None else split.a_at
+        self.terms = None if split is None else of_constant_terms(
+            split.constant, self.X, self.Y, *self.scalings, self.gamma, hat)
+        self.phi = PointExpressions(basis_x.functions, basis_x.names)
+        self.psi_dpsi = PointExpressions(                # ψ, then ∂ψ/∂ρ row-major
+            basis_y.functions + tuple(g for row in basis_y.gradients for g in row), basis_y.names)
 
     def reset(self) -> None:
         """Controller state back to zero."""
@@ -148,12 +209,17 @@ class LPVOutputFeedbackLaw:
 
     def matrices(self, rho, rho_dot) -> LPVController:
         """(A_K, B_K, C_K, D_K) at one (ρ, ρ̇), each without the leading point axis."""
-        rho = _vector("rho", rho, self.m)[None]
-        rho_dot = _vector("rho_dot", rho_dot, self.m)[None]
-        phi = self.basis_x.values(rho)
+        rho = _vector("rho", rho, self.m)
+        rho_dot = _vector("rho_dot", rho_dot, self.m)
+        if self.terms is not None:
+            My = len(self.basis_y.functions)
+            psi_dpsi = self.psi_dpsi.at(rho)
+            return of_controller_point(self.terms, self.a_at(rho), self.phi.at(rho), psi_dpsi[:My],
+                                       psi_dpsi[My:].reshape(My, self.m), rho_dot)
+        rho, rho_dot = rho[None], rho_dot[None]
         psi, dpsi = self.basis_y(rho)
-        K = of_controller_at(self.plant(rho), phi, psi, dpsi, rho_dot, self.X, self.Y,
-                             *self.scalings, self.gamma, self.hat)
+        K = of_controller_at(self.plant(rho), self.basis_x.values(rho), psi, dpsi, rho_dot,
+                             self.X, self.Y, *self.scalings, self.gamma, self.hat)
         return LPVController(K.AK[0], K.BK[0], K.CK[0], K.DK[0])
 
     def output(self, y, rho, rho_dot) -> np.ndarray:
@@ -162,8 +228,8 @@ class LPVOutputFeedbackLaw:
         y = np.asarray(y, float)
         u = K.CK @ self.x_k + K.DK @ y
         half = 0.5 * self.dt * K.AK
-        eye = np.eye(half.shape[0])
-        self.x_k = np.linalg.solve(eye - half, (eye + half) @ self.x_k + self.dt * (K.BK @ y))
+        self.x_k = np.linalg.solve(self.eye - half,
+                                   (self.eye + half) @ self.x_k + self.dt * (K.BK @ y))
         return u
 
     def step(self, t: float, measurement: Measurement) -> np.ndarray:
