@@ -14,7 +14,7 @@ basis_y: ["1", "sin(q2) + cos(q2)", "sin(q3) + cos(q3)"]   # psi_i of Y, rho in 
 synthesis:
   backoff: 1.15             # gamma_design / gamma_opt (LPVTools' default)
   reconstruction_slack: 0.02  # controller rebuilt at 1.02 x the LMIs' level: margin between grid points
-  # the book's constant A^_K..D_K variant (constant_hat: true) takes ~15 min here: docs/results.md
+  # the book's constant A^_K..D_K variant: specs/ch3_lpv_of_hat.yaml
 controller: {dt: 0.001}     # s, control period
 simulation:
   dt: 0.001                 # s, RK4 step of the plant
