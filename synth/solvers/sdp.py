@@ -6,9 +6,9 @@ s(s+1)/2-square scaling block per LMI; the classical SDP approach (SeDuMi, SDPT3
 instead forms the m×m Schur complement of the Newton system directly, which for these
 shapes is a few batched matrix products and one GEMM per iteration.  No maintained Python
 solver does that robustly (CVXOPT declares the Sect. 3.5.3 problem infeasible), hence this
-module.  It is deliberately minimal: it either converges to the requested tolerances or
-says it did not, and the caller then falls back to Clarabel; infeasibility is left to
-Clarabel to decide.
+module.  It is deliberately minimal: it converges to the requested tolerances, or stalls at
+a strictly feasible point it reports as inaccurate, or says it failed, and the caller then
+falls back to Clarabel; infeasibility is left to Clarabel to decide.
 
 Problem (one batch of K equal-size blocks per group):
 
@@ -86,13 +86,17 @@ class IPMResult:
     dual_infeasibility: float
 
 
-def batches_from_rows(groups, eps) -> list[BlockBatch]:
-    """Blocks of the LMIs ``mat(rows @ [1; v]) ⪰ ε I`` (the layout of ``lmi.lmi_groups``)."""
+def batches_from_rows(groups, eps, fixed: dict[int, float]) -> list[BlockBatch]:
+    """Blocks of the LMIs ``mat(rows @ [1; v]) ⪰ ε I`` (the layout of ``lmi.lmi_groups``)
+    in the variables not in ``fixed`` (index -> value), which are substituted."""
     out = []
     for (rows, K, s), e in zip(groups, eps):
         T = rows.reshape(K, s, s, -1)
+        free = [i for i in range(T.shape[-1] - 1) if i not in fixed]
         F0 = T[..., 0] - e * np.eye(s)
-        out.append(BlockBatch(F0, np.moveaxis(T[..., 1:], -1, 1)))
+        for i, value in fixed.items():
+            F0 = F0 + value * T[..., i + 1]
+        out.append(BlockBatch(F0, np.moveaxis(T[..., [i + 1 for i in free]], -1, 1)))
     return out
 
 
@@ -238,20 +242,15 @@ def minimize(groups, eps, nv: int, cost: np.ndarray, bounds, **tolerances) -> IP
     (an equality has no interior for the method to start from).
     """
     fixed = {i: lo for i, lo, hi in bounds if lo is not None and lo == hi}
-    free = np.array([i for i in range(nv) if i not in fixed], int)
-    v_fixed = np.zeros(nv)
-    for i, value in fixed.items():
-        v_fixed[i] = value
-    batches = []
-    for b in batches_from_rows(groups, eps):
-        F = np.moveaxis(b.flat.reshape(nv, b.K, b.s, b.s), 0, 1)
-        batches.append(BlockBatch(b.F0 + b.apply(v_fixed), F[:, free]))
-    position = {int(i): k for k, i in enumerate(free)}
+    free = [i for i in range(nv) if i not in fixed]
+    position = {i: k for k, i in enumerate(free)}
     box = bound_batch([(position[i], lo, hi) for i, lo, hi in bounds if i not in fixed],
-                      free.size)
-    res = solve_lmi(batches + ([box] if box is not None else []), cost[free], **tolerances)
+                      len(free))
+    batches = batches_from_rows(groups, eps, fixed) + ([box] if box is not None else [])
+    res = solve_lmi(batches, cost[free], **tolerances)
     if res.v is None:
         return res
-    v = v_fixed.copy()
+    v = np.zeros(nv)
+    v[list(fixed)] = list(fixed.values())
     v[free] = res.v
     return dataclasses.replace(res, v=v)

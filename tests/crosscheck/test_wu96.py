@@ -12,8 +12,8 @@ with weights W_n = 10(s + 10)/(s + 1000) I2 on the measurement noise, W_r = 20/(
 on the reference, W_u = I2/280 on u, W_p = I2 and W_f = 1; inputs w = [d_f; d_r (2); d_n (2)],
 errors z = [u/280; v - W_r d_r] and measurement y = v - W_r d_r + W_n d_n.
 
-How close we come, and why: the grid infimum here is γ_opt ≈ 0.9106 and the backed-off
-design γ = 1.02 γ_opt ≈ 0.9288, 0.4 % above LPVTools' 0.9250, which lies inside
+How close we come, and why: the grid infimum here is γ_opt ≈ 0.9105 and the backed-off
+design γ = 1.02 γ_opt ≈ 0.9287, 0.4 % above LPVTools' 0.9250, which lies inside
 [γ_opt, 1.02 γ_opt].  Exact agreement is not expected: lpvsyn's stage 1 runs LMI Lab's
 mincx at its default 1 % relative accuracy, and its stage 2 returns whatever γ ≤ 1.02 × that
 value maximizes its conditioning margin, not the bound itself.  What we can check exactly
