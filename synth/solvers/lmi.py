@@ -2,8 +2,9 @@
 
 Also the machinery shared with output feedback (:mod:`synth.solvers.lmi_of`): LMIs are
 assembled with numpy as affine maps of one decision vector, stacked over grid points × rate
-vertices, and handed to cvxpy as a few N-dimensional PSD constraints (one cone per LMI);
-the problem is state-balanced first, strict inequalities carry a margin, γ is minimized and
+vertices, and handed as batches of blocks to the structured interior-point method of
+:mod:`synth.solvers.sdp`, or to cvxpy/Clarabel as a few N-dimensional PSD constraints (one
+cone per LMI) where that one does not converge; the problem is state-balanced first, strict inequalities carry a margin, γ is minimized and
 then backed off to condition the solution, and a certificate independent of the solver
 re-checks the closed loop on a finer grid.
 """
@@ -20,9 +21,9 @@ import numpy as np
 
 from runtime.lpv_formulas import combine, scale_states, sf_gain
 from synth.errors import InfeasibleError, RankDeficientError
-from synth.solvers.sdp import minimize
 from synth.lpv import (LPVCertificate, LPVProblem, LPVStateFeedback, SolveStats, rate_vertices,
                        refined_grid)
+from synth.solvers.sdp import minimize
 
 # Clarabel defaults for the two stages (the caller's ``solver_options`` override them).  The
 # LMIs mix every coefficient X_i at every point, so chordal decomposition only adds
@@ -285,6 +286,8 @@ def solve_two_stage(groups, nv: int, *, cost1: np.ndarray, bounds1, cost2: np.nd
     Statuses are recorded, not trusted: an "optimal_inaccurate" point is kept for the
     certificate to judge.
     """
+    if solver not in SOLVERS:
+        raise ValueError(f"solver must be one of {', '.join(SOLVERS)}, got {solver!r}")
     data_scale = np.array([max(1.0, float(np.max(np.abs(r[:, 0])))) for r, _, _ in groups])
     opts = dict(solver_options or {})
     if cost2 is None:
