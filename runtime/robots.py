@@ -37,6 +37,12 @@ _LINK_KEYS = ("mass", "length", "com", "inertia")
 _ARM_KEYS = ("links", "viscous_friction", "gravity", "payload")
 
 
+#: Largest magnitude of any arm parameter (kg, m, kg m², N m s/rad, m/s²): far above any
+#: manipulator, and far enough below overflow that products such as l²·m in M(q) and its
+#: derivatives stay finite.
+PARAMETER_LIMIT = 1e6
+
+
 def _parameter_array(value, name: str, n: int | None = None) -> np.ndarray:
     """A finite 1-D float copy of ``value`` (of length ``n`` if given), marked read-only."""
     try:
@@ -49,6 +55,9 @@ def _parameter_array(value, name: str, n: int | None = None) -> np.ndarray:
         raise ValueError(f"{name} has {array.size} entries, expected {n} (one per link)")
     if not np.all(np.isfinite(array)):
         raise ValueError(f"{name} has non-finite entries: {array.tolist()}")
+    if np.any(np.abs(array) > PARAMETER_LIMIT):
+        raise ValueError(f"{name} has entries beyond ±{PARAMETER_LIMIT:g} (SI units): "
+                         f"{array.tolist()}")
     array.setflags(write=False)
     return array
 
@@ -61,6 +70,8 @@ def _parameter_scalar(value, name: str) -> float:
         raise ValueError(f"{name} must be a number, got {value!r}") from exc
     if not math.isfinite(scalar):
         raise ValueError(f"{name} must be finite, got {scalar}")
+    if abs(scalar) > PARAMETER_LIMIT:
+        raise ValueError(f"{name} must lie within ±{PARAMETER_LIMIT:g} (SI units), got {scalar:g}")
     return scalar
 
 

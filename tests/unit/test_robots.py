@@ -478,6 +478,8 @@ GOOD = {"masses": [1.0, 1.0], "lengths": [0.5, 0.5], "coms": [0.2, 0.2], "inerti
     ({"gravity": float("nan")}, "gravity"),
     ({"payload": -0.1}, "payload"),
     ({"payload": "heavy"}, "payload"),
+    ({"masses": [1e300, 1.0]}, "masses"),          # M(q) would overflow to inf
+    ({"payload": 2e6}, "payload"),
 ])
 def test_invalid_parameters_are_rejected_by_name(change, field):
     with pytest.raises(ValueError, match=field):
