@@ -20,6 +20,7 @@ from synth.errors import RankDeficientError
 from synth.lpv import LPVProblem, tensor_grid
 from runtime.lpv_formulas import parrott_dk
 from synth.solvers.lmi_of import certify_output_feedback, controller_at, lpv_output_feedback
+from tests.unit.lpv_toy import lpv_problem as toy_problem
 
 
 def constant_basis(pts):
@@ -102,27 +103,7 @@ def test_parrott_dk_meets_the_bound(seed):
 # ----------------------------------------------------------------------------- LPV
 
 def lpv_problem(rate):
-    """A second-order LPV plant measured through x1 + noise; X and Y on the basis {1, ρ}."""
-    def plant(pts):
-        r = pts[:, 0]
-        A = np.zeros((len(r), 2, 2))
-        A[:, 0, 1] = 1.0
-        A[:, 1, 0] = -1.0 - r
-        A[:, 1, 1] = -0.2 + 0.5 * r
-        B2 = np.zeros((len(r), 2, 1))
-        B2[:, 1, 0] = 1.0 + 0.8 * r
-        return dict(A=A, B1=np.array([[1.0, 0.0], [0.0, 0.0]]), B2=B2,
-                    C1=np.vstack([np.eye(2), np.zeros((1, 2))]),
-                    D12=np.array([[0.0], [0.0], [1.0]]),
-                    C2=np.array([[1.0, 0.0]]), D21=np.array([[0.0, 0.5]]))
-
-    def basis(pts):
-        phi = np.column_stack([np.ones(len(pts)), pts[:, 0]])
-        d = np.zeros((len(pts), 2, 1))
-        d[:, 1, 0] = 1.0
-        return phi, d
-
-    return LPVProblem(("rho",), tensor_grid([[-0.8, 0.8]], 5), [[-rate, rate]], plant, basis)
+    return toy_problem(rate, output_feedback=True)
 
 
 @pytest.fixture(scope="module")

@@ -16,6 +16,7 @@ import scipy.linalg as sla
 from synth.errors import InfeasibleError, RankDeficientError
 from synth.lpv import LPVProblem, check_plant, rate_vertices, refined_grid, tensor_grid
 from synth.solvers.lmi import certify_state_feedback, gain_at, lpv_state_feedback, sf_gain
+from tests.unit.lpv_toy import lpv_problem as toy_problem
 
 
 def constant_basis(pts):
@@ -134,26 +135,7 @@ def test_gain_formula_by_hand():
 # ----------------------------------------------------------------------------- LPV
 
 def lpv_problem(rate):
-    """ẋ = [[0, 1], [-1 - ρ, -0.2 + 0.5ρ]] x + [1; 0] w + [0; 1 + 0.8ρ] u, z = [x; u]."""
-    def plant(pts):
-        r = pts[:, 0]
-        A = np.zeros((len(r), 2, 2))
-        A[:, 0, 1] = 1.0
-        A[:, 1, 0] = -1.0 - r
-        A[:, 1, 1] = -0.2 + 0.5 * r
-        B2 = np.zeros((len(r), 2, 1))
-        B2[:, 1, 0] = 1.0 + 0.8 * r
-        return dict(A=A, B1=np.array([[1.0], [0.0]]), B2=B2,
-                    C1=np.vstack([np.eye(2), np.zeros((1, 2))]),
-                    D12=np.array([[0.0], [0.0], [1.0]]))
-
-    def basis(pts):
-        phi = np.column_stack([np.ones(len(pts)), pts[:, 0]])
-        d = np.zeros((len(pts), 2, 1))
-        d[:, 1, 0] = 1.0
-        return phi, d
-
-    return LPVProblem(("rho",), tensor_grid([[-0.8, 0.8]], 5), [[-rate, rate]], plant, basis)
+    return toy_problem(rate, output_feedback=False)
 
 
 def test_rate_bounds_matter():
