@@ -80,3 +80,15 @@ def test_infeasible_problem_is_not_reported_solved():
     res = minimize([_group(np.array([[[-1.0]]]), np.ones((1, 1, 1, 1)))], [0.0], 1,
                    np.array([1.0]), [(0, None, 0.0)])
     assert res.v is None and res.status != "optimal"
+
+
+def test_unattained_infimum_returns_a_feasible_point_marked_inaccurate():
+    # min t s.t. [[t, 1], [1, x]] ⪰ 0: the infimum 0 is approached only as x → ∞, where the
+    # objective gap stalls; the point returned must still satisfy the LMI (t·x ≥ 1).
+    F0 = np.array([[[0.0, 1.0], [1.0, 0.0]]])
+    F = np.array([[[[1.0, 0.0], [0.0, 0.0]], [[0.0, 0.0], [0.0, 1.0]]]])
+    res = minimize([_group(F0, F)], [0.0], 2, np.array([1.0, 0.0]), [])
+    assert res.status == "inaccurate"
+    t, x = res.v
+    assert 0.0 < t < 1e-3 and t * x >= 1.0 - 1e-12
+    assert res.gap == pytest.approx(t, rel=1e-2)        # the gap it reports is the true one
