@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
+from threadpoolctl import threadpool_limits
 
 
 class BlockBatch:
@@ -247,7 +248,11 @@ def minimize(groups, eps, nv: int, cost: np.ndarray, bounds, **tolerances) -> IP
     box = bound_batch([(position[i], lo, hi) for i, lo, hi in bounds if i not in fixed],
                       len(free))
     batches = batches_from_rows(groups, eps, fixed) + ([box] if box is not None else [])
-    res = solve_lmi(batches, cost[free], **tolerances)
+    # One BLAS thread: multithreaded OpenBLAS sums in an order that depends on the thread
+    # count, and an interior-point path amplifies the last bits (the same spec must give the
+    # same numbers on every machine); the products here are too small to gain from threads.
+    with threadpool_limits(limits=1, user_api="blas"):
+        res = solve_lmi(batches, cost[free], **tolerances)
     if res.v is None:
         return res
     v = np.zeros(nv)
