@@ -21,6 +21,9 @@ def describe(artifact: Artifact) -> str:
              f"  verified: {bool(a['verified'])}"]
     sol = artifact.root.get("solution").attrs
     lines += [f"  {k} = {float(v):.6g}" for k, v in sorted(sol.items()) if np.ndim(v) == 0 and not isinstance(v, str)]
+    status = artifact.root.get("solution").items.get("solver_status", ())
+    if status:
+        lines.append(f"  solver: {'; '.join(status)}")
     cert = artifact.root.get("certificate").attrs
     lines.append("  certificate:")
     lines += [f"    {k:<28} {_fmt(v)}" for k, v in sorted(cert.items())]

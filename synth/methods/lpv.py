@@ -388,7 +388,8 @@ def store(problem: LPVDesignProblem, solution, root: Group) -> None:
     attrs = {"gamma": solution.gamma, "gamma_opt": solution.gamma_opt,
              "backoff": solution.backoff, "dt": problem.dt}
     items = _basis_items(lpv.basis, "basis", attrs)
-    items.update(X=solution.X, state_scaling=solution.state_scaling)
+    items.update(X=solution.X, state_scaling=solution.state_scaling,
+                 solver_status=tuple(solution.stats.status))
     if problem.kind == "lpv_of":
         items.update(_basis_items(lpv.basis_y or lpv.basis, "basis_y", attrs))
         items.update(Y=solution.Y, input_scaling=solution.input_scaling,

@@ -109,6 +109,13 @@ def test_verify_from_artifact_alone(sf_artifact, of_artifact, capsys):
     assert capsys.readouterr().out.count("verified (all checks pass)") == 2
 
 
+def test_solver_statuses_are_recorded_and_shown(sf_artifact, capsys):
+    status = runtime.read_artifact(sf_artifact).root.get("solution").items["solver_status"]
+    assert len(status) >= 2 and all("structured IPM" in s for s in status)
+    assert main(["show", str(sf_artifact)]) == 0
+    assert "solver: optimal (structured IPM)" in capsys.readouterr().out
+
+
 def test_sf_law_from_artifact_equals_synthesis_gain(sf_artifact):
     artifact = runtime.read_artifact(sf_artifact)
     _, design = load(artifact)
