@@ -190,14 +190,16 @@ def cvx_problem(groups, eps: np.ndarray, nv: int, cost: np.ndarray, bounds):
 
 
 def _solve_stage(groups, eps: np.ndarray, nv: int, cost: np.ndarray, bounds, opts: dict,
-                 solver: str):
+                 solver: str, optional: bool = False):
     """Solve :func:`cvx_problem`: (v or None, status, compile_s, solve_s).
 
     ``solver="auto"`` runs the structured interior-point method of :mod:`synth.solvers.sdp`
     first (a few times faster on gridded LPV problems) and falls back to Clarabel when it
     does not converge, so Clarabel alone decides infeasibility; ``"clarabel"`` goes
     straight to Clarabel.  ``opts`` are Clarabel's settings, whose gap and feasibility
-    tolerances the structured method adopts.
+    tolerances the structured method adopts.  An ``optional`` solve (one whose failure keeps
+    a point already found) skips Clarabel when the structured method diverged, the sign of an
+    infeasible problem.
     """
     ipm_s = 0.0
     if solver == "auto":
@@ -210,6 +212,8 @@ def _solve_stage(groups, eps: np.ndarray, nv: int, cost: np.ndarray, bounds, opt
             status = (IPM_OPTIMAL if res.status == "optimal" else
                       f"{cp.OPTIMAL_INACCURATE} (structured IPM, objective gap {res.gap:.1e})")
             return res.v, status, 0.0, ipm_s
+        if optional and res.status == "diverged":
+            return None, f"diverged (structured IPM, {res.iterations} iterations)", 0.0, ipm_s
     prob, v = cvx_problem(groups, eps, nv, cost, bounds)
     try:
         with warnings.catch_warnings():
@@ -245,7 +249,7 @@ def _design_stage(groups, data_scale, margin, nv, cost, bounds, opts, solver):
         scale = np.maximum(data_scale, _solution_scale(groups, v))
         if np.any(margin * scale > 2.0 * eps):
             v2, status, c2, s2 = _solve_stage(groups, margin * scale, nv, cost, bounds, opts,
-                                              solver)
+                                              solver, optional=True)
             statuses.append(status)
             compile_s, solve_s = compile_s + c2, solve_s + s2
             v = v2 if v2 is not None else v
