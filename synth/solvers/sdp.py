@@ -198,7 +198,7 @@ def solve_lmi(batches: list[BlockBatch], c: np.ndarray, *, gap_tol: float = 1e-8
             LZ_inv = [np.linalg.inv(L) for L in LZ]
             S_inv = [np.swapaxes(Li, -1, -2) @ Li for Li in LS_inv]
             M = sum(b.schur(Li, L) for b, Li, L in zip(batches, LS_inv, LZ))
-            chol = sla.cho_factor(_sym(M) + 1e-15 * np.max(np.abs(np.diag(M))) * np.eye(m))
+            chol = sla.cho_factor(M + 1e-15 * np.max(np.abs(np.diag(M))) * np.eye(m))
         except (np.linalg.LinAlgError, sla.LinAlgError):
             return stop("numerical_failure", it)
 
