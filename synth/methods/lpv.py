@@ -304,12 +304,12 @@ def solve(problem: LPVDesignProblem) -> LPVStateFeedback | LPVOutputFeedback:
     t0 = time.perf_counter()
     if problem.kind == "lpv_sf":
         design = lpv_state_feedback(lpv, backoff=o.backoff, margin=o.margin, certify=False,
-                                    solver=o.solver)
+                                    solver=o.solver, progress=_progress)
     else:
         design = lpv_output_feedback(lpv, backoff=o.backoff, margin=o.margin,
                                      constant_hat=o.constant_hat,
                                      reconstruction_slack=o.reconstruction_slack, certify=False,
-                                     solver=o.solver)
+                                     solver=o.solver, progress=_progress)
     s = design.stats
     _progress(f"{problem.kind}: {s.n_lmis} LMIs, {s.n_vars} variables; assembly {s.assembly_s:.2f} s, "
               f"compile {s.compile_s:.2f} s, solve {s.solve_s:.2f} s, total "

@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import time
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import cvxpy as cp
@@ -189,31 +190,53 @@ def cvx_problem(groups, eps: np.ndarray, nv: int, cost: np.ndarray, bounds):
     return cp.Problem(cp.Minimize(cost @ v), cons), v
 
 
-def _solve_stage(groups, eps: np.ndarray, nv: int, cost: np.ndarray, bounds, opts: dict,
-                 solver: str, optional: bool = False):
+@dataclass(frozen=True)
+class SolverRun:
+    """How the solves of one design run: ``solver`` (one of SOLVERS), Clarabel's ``options``
+    (whose gap and feasibility tolerances the structured method adopts), and ``progress``,
+    a callable that takes one line per solve, or None."""
+
+    solver: str
+    options: dict
+    progress: Callable[[str], None] | None = None
+
+    def with_defaults(self, defaults: dict) -> SolverRun:
+        """This run with Clarabel ``defaults`` under the caller's options."""
+        return dataclasses.replace(self, options={**defaults, **self.options})
+
+    def report(self, label: str, status: str, iterations, seconds: float) -> None:
+        if self.progress is not None:
+            self.progress(f"{label}: {status}, {iterations} iterations, {seconds:.2f} s")
+
+
+def _solve_stage(groups, eps: np.ndarray, nv: int, cost: np.ndarray, bounds, run: SolverRun,
+                 label: str, optional: bool = False):
     """Solve :func:`cvx_problem`: (v or None, status, compile_s, solve_s).
 
-    ``solver="auto"`` runs the structured interior-point method of :mod:`synth.solvers.sdp`
-    first (a few times faster on gridded LPV problems) and falls back to Clarabel when it
-    does not converge, so Clarabel alone decides infeasibility; ``"clarabel"`` goes
-    straight to Clarabel.  ``opts`` are Clarabel's settings, whose gap and feasibility
-    tolerances the structured method adopts.  An ``optional`` solve (one whose failure keeps
-    a point already found) skips Clarabel when the structured method diverged, the sign of an
-    infeasible problem.
+    ``run.solver == "auto"`` runs the structured interior-point method of
+    :mod:`synth.solvers.sdp` first (a few times faster on gridded LPV problems) and falls
+    back to Clarabel when it does not converge, so Clarabel alone decides infeasibility;
+    ``"clarabel"`` goes straight to Clarabel.  An ``optional`` solve (one whose failure
+    keeps a point already found) skips Clarabel when the structured method diverged, the
+    sign of an infeasible problem.
     """
-    ipm_s = 0.0
-    if solver == "auto":
+    opts, ipm_s = run.options, 0.0
+    if run.solver == "auto":
         t0 = time.perf_counter()
         res = minimize(groups, eps, nv, cost, bounds,
                        gap_tol=opts.get("tol_gap_rel", CLARABEL_TOL),
                        feas_tol=opts.get("tol_feas", CLARABEL_TOL))
         ipm_s = time.perf_counter() - t0
+        status = None
         if res.v is not None:
             status = (IPM_OPTIMAL if res.status == "optimal" else
                       f"{cp.OPTIMAL_INACCURATE} (structured IPM, objective gap {res.gap:.1e})")
+        elif optional and res.status == "diverged":
+            status = "diverged (structured IPM)"
+        run.report(label, status or f"{res.status} (structured IPM), trying Clarabel",
+                   res.iterations, ipm_s)
+        if status is not None:
             return res.v, status, 0.0, ipm_s
-        if optional and res.status == "diverged":
-            return None, f"diverged (structured IPM, {res.iterations} iterations)", 0.0, ipm_s
     prob, v = cvx_problem(groups, eps, nv, cost, bounds)
     try:
         with warnings.catch_warnings():
@@ -224,12 +247,14 @@ def _solve_stage(groups, eps: np.ndarray, nv: int, cost: np.ndarray, bounds, opt
         status = f"solver_error: {exc}"
     stats = prob.solver_stats
     solve_s = stats.solve_time if stats is not None and stats.solve_time is not None else 0.0
+    run.report(label, f"{status} (Clarabel)", stats.num_iters if stats is not None else "?",
+               solve_s)
     ok = status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and v.value is not None
     return ((np.array(v.value) if ok else None), status, prob.compilation_time or 0.0,
             solve_s + ipm_s)
 
 
-def _design_stage(groups, data_scale, margin, nv, cost, bounds, opts, solver):
+def _design_stage(groups, data_scale, margin, nv, cost, bounds, run: SolverRun, label: str):
     """A solve whose point must satisfy the strict LMIs: F ≤ -ε I with ε tied to its scale.
 
     Clarabel's residuals are relative to the size of the solution (max of 1, |v|, |F(v)|),
@@ -241,15 +266,16 @@ def _design_stage(groups, data_scale, margin, nv, cost, bounds, opts, solver):
     by 1e-5 on a mass-spring-damper output-feedback design).
     """
     eps = margin * data_scale
-    v, status, compile_s, solve_s = _solve_stage(groups, eps, nv, cost, bounds, opts, solver)
+    v, status, compile_s, solve_s = _solve_stage(groups, eps, nv, cost, bounds, run, label)
     statuses = [status]
     if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
         return None, statuses, compile_s, solve_s
     if v is not None:
         scale = np.maximum(data_scale, _solution_scale(groups, v))
         if np.any(margin * scale > 2.0 * eps):
-            v2, status, c2, s2 = _solve_stage(groups, margin * scale, nv, cost, bounds, opts,
-                                              solver, optional=True)
+            v2, status, c2, s2 = _solve_stage(groups, margin * scale, nv, cost, bounds, run,
+                                              f"{label}, re-solved at the point's scale",
+                                              optional=True)
             statuses.append(status)
             compile_s, solve_s = compile_s + c2, solve_s + s2
             v = v2 if v2 is not None else v
@@ -276,7 +302,8 @@ class TwoStage:
 
 def solve_two_stage(groups, nv: int, *, cost1: np.ndarray, bounds1, cost2: np.ndarray | None,
                     bounds2, margin: float, solver_options: dict | None, what: str,
-                    stage2_groups=(), solver: str = "auto"):
+                    stage2_groups=(), solver: str = "auto",
+                    progress: Callable[[str], None] | None = None):
     """Stage 1 optimizes performance; stage 2 (if ``cost2`` is given) re-optimizes a
     conditioning objective under the backed-off performance bound.
 
@@ -288,24 +315,26 @@ def solve_two_stage(groups, nv: int, *, cost1: np.ndarray, bounds1, cost2: np.nd
     imposed in stage 2 only.
 
     Statuses are recorded, not trusted: an "optimal_inaccurate" point is kept for the
-    certificate to judge.
+    certificate to judge.  ``progress`` receives one line per solve.
     """
     if solver not in SOLVERS:
         raise ValueError(f"solver must be one of {', '.join(SOLVERS)}, got {solver!r}")
     data_scale = np.array([max(1.0, float(np.max(np.abs(r[:, 0])))) for r, _, _ in groups])
-    opts = dict(solver_options or {})
+    run = SolverRun(solver, dict(solver_options or {}), progress)
     if cost2 is None:
         # A single stage is the optimum itself, often an infimum approached by a huge point:
         # a margin relative to that point's size (the second solve of _design_stage) would
         # change the problem (γ 0.91 -> 600 on Wu96), so the margin is relative to the data.
         v1, st, compile_s, solve_s = _solve_stage(groups, margin * data_scale, nv, cost1,
-                                                  bounds1, {**STAGE1_OPTIONS, **opts}, solver)
+                                                  bounds1, run.with_defaults(STAGE1_OPTIONS),
+                                                  "optimal design")
         statuses = [st]
     else:
         # Stage 1 only estimates γ_opt, an infimum typically approached as X turns singular
         # (the point found is huge): a full margin there would only bias γ_opt upwards.
         v1, st, compile_s, solve_s = _solve_stage(groups, 1e-2 * margin * data_scale, nv, cost1,
-                                                  bounds1, {**STAGE1_OPTIONS, **opts}, solver)
+                                                  bounds1, run.with_defaults(STAGE1_OPTIONS),
+                                                  "stage 1 (optimal level)")
         statuses = [st]
     if v1 is None:
         raise InfeasibleError(
@@ -319,7 +348,7 @@ def solve_two_stage(groups, nv: int, *, cost1: np.ndarray, bounds1, cost2: np.nd
     scale2 = np.concatenate([data_scale, [max(1.0, float(np.max(np.abs(r[:, 0]))))
                                           for r, _, _ in extra]])
     v2, st2, c2, s2 = _design_stage(list(groups) + extra, scale2, margin, nv, cost2, bounds2(v1),
-                                    {**STAGE2_OPTIONS, **opts}, solver)
+                                    run.with_defaults(STAGE2_OPTIONS), "stage 2 (back-off)")
     if st2[0] in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
         raise InfeasibleError(
             f"{what}: the LMIs hold only with margins below {margin:g} of their scale "
@@ -443,8 +472,8 @@ def sf_lmis(problem: LPVProblem) -> SFAssembly:
 
 def lpv_state_feedback(problem: LPVProblem, *, backoff: float = 1.15, margin: float = 1e-6,
                        certify: bool = True, check_grid: np.ndarray | None = None,
-                       solver_options: dict | None = None,
-                       solver: str = "auto") -> LPVStateFeedback:
+                       solver_options: dict | None = None, solver: str = "auto",
+                       progress: Callable[[str], None] | None = None) -> LPVStateFeedback:
     """Gridded LPV state-feedback H∞ synthesis, Eqs. (3.31)–(3.33).
 
     (3.31) is imposed, after a Schur complement on its -γ²I block, as
@@ -479,6 +508,8 @@ def lpv_state_feedback(problem: LPVProblem, *, backoff: float = 1.15, margin: fl
     solver : {"auto", "clarabel"}
         "auto": the structured interior-point method, Clarabel if it does not converge
         (see :func:`_solve_stage`).
+    progress : callable, optional
+        Receives one line per solve (stage, status, iterations, time).
 
     Returns
     -------
@@ -511,7 +542,8 @@ def lpv_state_feedback(problem: LPVProblem, *, backoff: float = 1.15, margin: fl
     res = solve_two_stage(
         groups, nv, cost1=unit(nv, ih, -1.0), bounds1=[(it, 0.0, 0.0), (ih, 0.0, None)],
         cost2=None if backoff == 1.0 else unit(nv, it, -1.0), bounds2=bounds2, margin=margin,
-        solver_options=solver_options, what="LPV state feedback (3.33)", solver=solver)
+        solver_options=solver_options, what="LPV state feedback (3.33)", solver=solver,
+        progress=progress)
     v1, v = res.v1, res.v
     if v1[ih] <= 0.0:
         raise InfeasibleError("LPV state feedback (3.33): the LMIs only hold as γ → ∞ on this "

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -96,8 +97,8 @@ def lpv_output_feedback(problem: LPVProblem, *, backoff: float = 1.15, margin: f
                         constant_hat: bool = False, reconstruction_slack: float = RECONSTRUCTION_SLACK,
                         certify: bool = True,
                         check_grid: np.ndarray | None = None,
-                        solver_options: dict | None = None,
-                        solver: str = "auto") -> LPVOutputFeedback:
+                        solver_options: dict | None = None, solver: str = "auto",
+                        progress: Callable[[str], None] | None = None) -> LPVOutputFeedback:
     """Gridded LPV output-feedback H∞ synthesis, Eqs. (3.36)–(3.38) on the grid × rate box.
 
     At every grid point and rate vertex (3.36) and (3.37) are imposed with N_X, N_Y bases
@@ -119,7 +120,7 @@ def lpv_output_feedback(problem: LPVProblem, *, backoff: float = 1.15, margin: f
     reconstruction_slack : float
         The controller is rebuilt at (1 + slack) × the level the LMIs were solved at (see
         RECONSTRUCTION_SLACK); a few percent buys margin for the LMIs between grid points.
-    backoff, margin, certify, check_grid, solver_options, solver
+    backoff, margin, certify, check_grid, solver_options, solver, progress
         As in :func:`synth.solvers.lmi.lpv_state_feedback`.
 
     Returns
@@ -182,7 +183,7 @@ def lpv_output_feedback(problem: LPVProblem, *, backoff: float = 1.15, margin: f
         bounds1=[(lay.it, 0.0, 0.0), (lay.iu, 0.0, 0.0), (lay.ig, 0.0, None)],
         cost2=None if backoff == 1.0 else unit(lay.nv, lay.it, -1.0), bounds2=bounds2,
         stage2_groups=lmi_groups(upper), margin=margin, solver_options=solver_options,
-        what="LPV output feedback (3.36)–(3.38)", solver=solver)
+        what="LPV output feedback (3.36)–(3.38)", solver=solver, progress=progress)
     v1, v = res.v1, res.v
     dd = np.multiply.outer(sc.d, sc.d)[None]
     X = from_coords(v[lay.x], E, Mx) / dd                     # X̃ = TᵀXT, back to plant coords

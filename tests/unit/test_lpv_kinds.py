@@ -109,6 +109,13 @@ def test_verify_from_artifact_alone(sf_artifact, of_artifact, capsys):
     assert capsys.readouterr().out.count("verified (all checks pass)") == 2
 
 
+def test_every_solve_reports_progress(capsys):
+    solve(read(SF_SPEC))
+    lines = [l for l in capsys.readouterr().err.splitlines() if "iterations" in l]
+    assert lines[0].strip().startswith("stage 1 (optimal level): optimal (structured IPM)")
+    assert lines[1].strip().startswith("stage 2 (back-off): optimal (structured IPM)")
+
+
 def test_solver_statuses_are_recorded_and_shown(sf_artifact, capsys):
     status = runtime.read_artifact(sf_artifact).root.get("solution").items["solver_status"]
     assert len(status) >= 2 and all("structured IPM" in s for s in status)
