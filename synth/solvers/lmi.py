@@ -4,7 +4,8 @@ Also the machinery shared with output feedback (:mod:`synth.solvers.lmi_of`): LM
 assembled with numpy as affine maps of one decision vector, stacked over grid points × rate
 vertices, and handed as batches of blocks to the structured interior-point method of
 :mod:`synth.solvers.sdp`, or to cvxpy/Clarabel as a few N-dimensional PSD constraints (one
-cone per LMI) where that one does not converge; the problem is state-balanced first, strict inequalities carry a margin, γ is minimized and
+cone per LMI) where that one does not converge; the problem is state-balanced first, strict
+inequalities carry a margin, γ is minimized and
 then backed off to condition the solution, and a certificate independent of the solver
 re-checks the closed loop on a finer grid.
 """
@@ -35,7 +36,6 @@ STAGE1_OPTIONS = {"chordal_decomposition_enable": False, "tol_gap_rel": 1e-6,
 STAGE2_OPTIONS = {"chordal_decomposition_enable": False}
 CLARABEL_TOL = 1e-8                     # Clarabel's default gap and feasibility tolerances
 SOLVERS = ("auto", "clarabel")
-IPM_OPTIMAL = "optimal (structured IPM)"
 
 
 # ----------------------------------------------------------------------------- small helpers
@@ -229,7 +229,7 @@ def _solve_stage(groups, eps: np.ndarray, nv: int, cost: np.ndarray, bounds, run
         ipm_s = time.perf_counter() - t0
         status = None
         if res.v is not None:
-            status = (IPM_OPTIMAL if res.status == "optimal" else
+            status = ("optimal (structured IPM)" if res.status == "optimal" else
                       f"{cp.OPTIMAL_INACCURATE} (structured IPM, objective gap {res.gap:.1e})")
         elif optional and res.status == "diverged":
             status = "diverged (structured IPM)"
@@ -282,6 +282,11 @@ def _design_stage(groups, data_scale, margin, nv, cost, bounds, run: SolverRun, 
     return v, statuses, compile_s, solve_s
 
 
+def _data_scale(groups) -> np.ndarray:
+    """max(1, |constant term|∞) per group: the scale of an LMI's data."""
+    return np.array([max(1.0, float(np.max(np.abs(r[:, 0])))) for r, _, _ in groups])
+
+
 def _solution_scale(groups, v: np.ndarray) -> np.ndarray:
     """max(1, |v|∞, |F_g(v)|∞) per group: the scale Clarabel's residuals are relative to."""
     ext = np.concatenate([[1.0], v])
@@ -319,34 +324,29 @@ def solve_two_stage(groups, nv: int, *, cost1: np.ndarray, bounds1, cost2: np.nd
     """
     if solver not in SOLVERS:
         raise ValueError(f"solver must be one of {', '.join(SOLVERS)}, got {solver!r}")
-    data_scale = np.array([max(1.0, float(np.max(np.abs(r[:, 0])))) for r, _, _ in groups])
+    data_scale = _data_scale(groups)
     run = SolverRun(solver, dict(solver_options or {}), progress)
-    if cost2 is None:
-        # A single stage is the optimum itself, often an infimum approached by a huge point:
-        # a margin relative to that point's size (the second solve of _design_stage) would
-        # change the problem (γ 0.91 -> 600 on Wu96), so the margin is relative to the data.
-        v1, st, compile_s, solve_s = _solve_stage(groups, margin * data_scale, nv, cost1,
-                                                  bounds1, run.with_defaults(STAGE1_OPTIONS),
-                                                  "optimal design")
-        statuses = [st]
-    else:
-        # Stage 1 only estimates γ_opt, an infimum typically approached as X turns singular
-        # (the point found is huge): a full margin there would only bias γ_opt upwards.
-        v1, st, compile_s, solve_s = _solve_stage(groups, 1e-2 * margin * data_scale, nv, cost1,
-                                                  bounds1, run.with_defaults(STAGE1_OPTIONS),
-                                                  "stage 1 (optimal level)")
-        statuses = [st]
+    # A single stage is the optimum itself, often an infimum approached by a huge point: a
+    # margin relative to that point's size (the second solve of _design_stage) would change
+    # the problem (γ 0.91 -> 600 on Wu96), so its margin is relative to the data.  A stage 1
+    # that only estimates γ_opt for the back-off takes a hundredth of it: a full margin there
+    # would only bias γ_opt upwards.
+    single = cost2 is None
+    label = "optimal design" if single else "stage 1 (optimal level)"
+    v1, st, compile_s, solve_s = _solve_stage(
+        groups, (1.0 if single else 1e-2) * margin * data_scale, nv, cost1, bounds1,
+        run.with_defaults(STAGE1_OPTIONS), label)
+    statuses = [st]
     if v1 is None:
         raise InfeasibleError(
             f"{what}: the LMIs have no solution on this grid (solver status {statuses[-1]!r}). "
             "Try a richer basis, smaller rate bounds or a smaller parameter range, check that "
             "every frozen plant on the grid is stabilizable (and detectable for output "
             "feedback), or lower `margin` if the status is numerical.")
-    if cost2 is None:
+    if single:
         return TwoStage(v1, v1, tuple(statuses), compile_s, solve_s)
     extra = list(stage2_groups)
-    scale2 = np.concatenate([data_scale, [max(1.0, float(np.max(np.abs(r[:, 0]))))
-                                          for r, _, _ in extra]])
+    scale2 = np.concatenate([data_scale, _data_scale(extra)])
     v2, st2, c2, s2 = _design_stage(list(groups) + extra, scale2, margin, nv, cost2, bounds2(v1),
                                     run.with_defaults(STAGE2_OPTIONS), "stage 2 (back-off)")
     if st2[0] in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):

@@ -120,11 +120,6 @@ def _sym(W: np.ndarray) -> np.ndarray:
     return 0.5 * (W + np.swapaxes(W, -1, -2))
 
 
-def _inverse_factor(S: np.ndarray) -> np.ndarray:
-    """L⁻¹ of the Cholesky factor S = LLᵀ per block (raises LinAlgError unless S ≻ 0)."""
-    return np.linalg.inv(np.linalg.cholesky(S))
-
-
 def _max_step(L_inv: np.ndarray, dS: np.ndarray) -> float:
     """Largest α (capped at 1e6) with S + α dS ⪰ 0 for every block, S = LLᵀ ≻ 0."""
     lam = np.linalg.eigvalsh(_sym(L_inv @ dS @ np.swapaxes(L_inv, -1, -2)))[..., 0].min()
@@ -193,7 +188,7 @@ def solve_lmi(batches: list[BlockBatch], c: np.ndarray, *, gap_tol: float = 1e-8
                 return stop("inaccurate", it)
         mu = complementarity / n_total
         try:
-            LS_inv = [_inverse_factor(Sk) for Sk in S]
+            LS_inv = [np.linalg.inv(np.linalg.cholesky(Sk)) for Sk in S]   # S, Z ≻ 0 or raise
             LZ = [np.linalg.cholesky(Zk) for Zk in Z]
             LZ_inv = [np.linalg.inv(L) for L in LZ]
             S_inv = [np.swapaxes(Li, -1, -2) @ Li for Li in LS_inv]
