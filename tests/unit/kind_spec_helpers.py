@@ -53,6 +53,17 @@ def built(data: dict, tmp_path: Path) -> Path:
     return Path(build(spec, tmp_path / "out").artifact)
 
 
+def round_trip(data: dict, tmp_path: Path):
+    """``data`` read and solved in memory, and built and loaded back from its artifact:
+    (kind, problem, solution, artifact path, loaded problem, loaded solution)."""
+    kind = KINDS[data["kind"]]
+    problem = read(data)
+    solution = kind.solve(problem)
+    path = built(data, tmp_path)
+    loaded_problem, loaded = kind.load(read_artifact(path))
+    return kind, problem, solution, path, loaded_problem, loaded
+
+
 def rewritten(path: Path, tmp_path: Path, edit) -> Path:
     """The artifact with ``edit(root)`` applied and its hash recomputed (a forged file)."""
     root = read_artifact(path).root

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from kind_spec_helpers import (built, extremes_survive, read, rewritten, set_attr, set_item,
-                               with_changes)
+from kind_spec_helpers import (built, extremes_survive, read, rewritten, round_trip, set_attr,
+                               set_item, with_changes)
 
 import runtime
 from runtime.artifact import read_artifact
@@ -126,11 +126,7 @@ def test_extreme_values_give_toolbox_errors_only(name):
                             "vsc_gain": 0.5}), (("adaptation", "theta0"), 0.01))],
     ids=["adaptive", "neural", "neural_custom"])
 def test_store_load_round_trip_and_verify(data, tmp_path, capsys):
-    kind = KINDS[data["kind"]]
-    problem = read(data)
-    solution = kind.solve(problem)
-    path = built(data, tmp_path)
-    loaded_problem, loaded = kind.load(read_artifact(path))
+    kind, problem, solution, path, loaded_problem, loaded = round_trip(data, tmp_path)
     np.testing.assert_array_equal(loaded.T0, solution.T0)
     np.testing.assert_array_equal(loaded.R, solution.R)
     for name in ("weight", "M_theta", "delta", "theta0"):

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from kind_spec_helpers import (built, extremes_survive, read, rewritten, set_attr, set_item,
-                               with_changes)
+from kind_spec_helpers import (built, extremes_survive, read, rewritten, round_trip, set_attr,
+                               set_item, with_changes)
 
 import runtime
 from runtime.artifact import read_artifact
@@ -181,11 +181,7 @@ def test_mixed_gamma_derived_from_the_printed_r_is_reported():
                                                (("game", "R"), [4.14, 4, 3.86]))],
                          ids=["hinf", "min", "h2_limit", "mixed", "mixed_from_R"])
 def test_store_load_round_trip_and_verify(data, tmp_path, capsys):
-    kind = KINDS[data["kind"]]
-    problem = read(data)
-    solution = kind.solve(problem)
-    path = built(data, tmp_path)
-    loaded_problem, loaded = kind.load(read_artifact(path))
+    kind, problem, solution, path, loaded_problem, loaded = round_trip(data, tmp_path)
     for name in ("T0", "R", "K", "K2"):
         np.testing.assert_array_equal(getattr(loaded, name), getattr(solution, name))
     assert loaded.gamma == solution.gamma and loaded.gamma_source == solution.gamma_source
