@@ -1,4 +1,4 @@
-"""The artifact contract (format_version 1): in-memory tree, content hash, and reader.
+"""The artifact contract (format_version 2): in-memory tree, content hash, and reader.
 
 An artifact is an HDF5 file whose content is a tree of groups with attributes and
 datasets.  ``content_sha256`` hashes a canonical serialization of every dataset and
@@ -19,7 +19,7 @@ import numpy as np
 from runtime.errors import ArtifactError
 
 FORMAT = "synth-artifact"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 HASH_ATTR = "content_sha256"
 MAX_DEPTH = 12
 MAX_ELEMENTS = 50_000_000
@@ -162,9 +162,13 @@ def read_artifact(path: str | Path, *, allow_unverified: bool = False) -> Artifa
     attrs = root.attrs
     if attrs.get("format") != FORMAT:
         raise ArtifactError(f"{path}: not a synth artifact (format attribute is {attrs.get('format')!r})")
-    if int(attrs.get("format_version", -1)) != FORMAT_VERSION:
-        raise ArtifactError(f"{path}: format_version {attrs.get('format_version')} is not supported "
-                            f"(this runtime reads {FORMAT_VERSION})")
+    version = attrs.get("format_version")
+    integral = isinstance(version, np.ndarray) and version.ndim == 0 and version.dtype.kind == "i"
+    if not integral or int(version) != FORMAT_VERSION:
+        hint = ("it was written by an older synth: rebuild it from its spec with 'synth build'"
+                if integral and int(version) < FORMAT_VERSION else f"this runtime reads {FORMAT_VERSION}")
+        shown = int(version) if integral else version
+        raise ArtifactError(f"{path}: format_version {shown!r} is not supported ({hint})")
     stored = attrs.get(HASH_ATTR)
     if not isinstance(stored, str) or stored != content_hash(root):
         raise ArtifactError(f"{path}: content hash mismatch: the file was modified or corrupted after it was written")

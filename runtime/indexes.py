@@ -1,4 +1,4 @@
-"""Performance indexes of a simulated run."""
+"""Performance indexes of a simulated run, and the table ``INDEXES`` a scenario names them from."""
 
 from __future__ import annotations
 
@@ -48,3 +48,21 @@ def signal_energy(t: np.ndarray, w: np.ndarray, t_r: float) -> float:
     """∫_0^t_r wᵀw dt, the disturbance energy of J1 (3.20) and of the criterion (3.9)."""
     t, w = _until(t, w, t_r)
     return float(np.trapezoid(np.sum(w**2, axis=1), t))
+
+
+def _tracking_error(result) -> np.ndarray:
+    """x̃ = [q^d − q, q̇^d − q̇] of a simulated run, one row per sample."""
+    return np.hstack([result.q_ref - result.q, result.qd_ref - result.qd])
+
+
+def final_position_error(result, t_r: float) -> float:
+    """max_i |q^d_i − q_i| at the end of the run (rad): whether the arm reached its set-point."""
+    return float(np.max(np.abs(result.q_ref[-1] - result.q[-1])))
+
+
+#: The indexes a scenario may ask for by name: ``index(result, t_r) -> float``.
+INDEXES = {
+    "L2": lambda result, t_r: l2_error(result.t, _tracking_error(result), t_r),
+    "E_tau": lambda result, t_r: torque_effort(result.t, result.tau, t_r),
+    "final_position_error": final_position_error,
+}

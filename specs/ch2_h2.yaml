@@ -14,15 +14,18 @@ simulation:
   dt: 0.001                 # s, RK4 step of the plant
   duration: 5.0             # s
   index_horizon: 4.0        # s, t_r of Eqs. (2.23)-(2.24): all joints at their set-points
-  trajectory: {q0: [0, 0, 0], qf: [-20, 30, -30], T: [4.0, 4.0, 4.0]}   # deg, deg, s
-  disturbance:              # Sect. 2.4.2
-    shape: gaussian_sine
-    amplitude: [0.02, -0.01, 0.005]   # N m
-    omega: [10, 7.5, 5]               # rad/s
-    t_mean: 2.0                       # s
-    sigma: [0.6, 0.6, 0.6]            # s
+  reference: {q0: [0, 0, 0], qf: [-20, 30, -30], T: [4.0, 4.0, 4.0]}   # deg, deg, s
   mismatch:                 # the true arm differs from the controller's nominal model
     mass: 1.1
     inertia: 1.1
     viscous_friction: [0.05, 0.05, 0.05]   # N m s/rad, unmodelled by the controller
     payload: 0.05                          # kg at the tip, unmodelled
+  cases:
+    without_disturbance: {}
+    with_disturbance:
+      disturbance:              # Sect. 2.4.2
+        shape: gaussian_sine
+        amplitude: [0.02, -0.01, 0.005]   # N m
+        omega: [10, 7.5, 5]               # rad/s
+        t_mean: 2.0                       # s
+        sigma: [0.6, 0.6, 0.6]            # s

@@ -20,15 +20,18 @@ simulation:
   dt: 0.001                 # s, RK4 step of the plant
   duration: 4.0             # s
   index_horizon: 4.0        # s, t_r of Eqs. (2.23)-(2.24)
-  trajectory: {q0: [0, 0, 0], qf: [-20, 30, -30], T: [3.4, 4.0, 4.0]}   # deg, deg, s (Sect. 3.5.2)
-  disturbance:              # Sect. 3.5.2: introduced at t_d = 1.5 s
-    shape: decaying_sine
-    amplitude: [-0.08, 0.04, -0.02]   # N m
-    rate: 2.0                         # 1/s
-    omega: 6.283185307179586          # rad/s (2 pi)
-    t_start: 1.5                      # s
+  reference: {q0: [0, 0, 0], qf: [-20, 30, -30], T: [3.4, 4.0, 4.0]}   # deg, deg, s (Sect. 3.5.2)
   mismatch:                 # the same stated mismatch as the Chapter 3 game specs
     mass: 1.1
     inertia: 1.1
     viscous_friction: [0.05, 0.05, 0.05]   # N m s/rad, unmodelled by the controller
     payload: 0.05                          # kg at the tip, unmodelled
+  cases:
+    without_disturbance: {}
+    with_disturbance:
+      disturbance:              # Sect. 3.5.2: introduced at t_d = 1.5 s
+        shape: decaying_sine
+        amplitude: [-0.08, 0.04, -0.02]   # N m
+        rate: 2.0                         # 1/s
+        omega: 6.283185307179586          # rad/s (2 pi)
+        t_start: 1.5                      # s

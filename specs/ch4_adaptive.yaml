@@ -17,15 +17,18 @@ simulation:
   dt: 0.001                 # s, RK4 step of the plant
   duration: 4.0             # s
   index_horizon: 4.0        # s, t_r of Eqs. (2.23)-(2.24)
-  trajectory: {q0: [0, 0, 0], qf: [-20, 30, -30], T: [4.0, 4.0, 4.0]}   # deg, deg, s
-  disturbance:              # Sect. 4.4.2: t_d = 2 s, mu = 0.72 s
-    shape: gaussian_sine
-    amplitude: [0.04, 0.04, 0.02]                            # N m
-    omega: [10.053096491487338, 7.539822368615503, 5.026548245743669]   # rad/s (3.2, 2.4, 1.6 pi)
-    t_mean: 2.0                                              # s
-    sigma: [0.72, 0.72, 0.72]                                # s
+  reference: {q0: [0, 0, 0], qf: [-20, 30, -30], T: [4.0, 4.0, 4.0]}   # deg, deg, s
   mismatch:                 # what the adaptive law learns (as in ch2_hinf and ch3_*)
     mass: 1.1
     inertia: 1.1
     viscous_friction: [0.05, 0.05, 0.05]   # N m s/rad, unmodelled by the controller
     payload: 0.05                          # kg at the tip, unmodelled
+  cases:
+    without_disturbance: {}
+    with_disturbance:
+      disturbance:              # Sect. 4.4.2: t_d = 2 s, mu = 0.72 s
+        shape: gaussian_sine
+        amplitude: [0.04, 0.04, 0.02]                            # N m
+        omega: [10.053096491487338, 7.539822368615503, 5.026548245743669]   # rad/s (3.2, 2.4, 1.6 pi)
+        t_mean: 2.0                                              # s
+        sigma: [0.72, 0.72, 0.72]                                # s

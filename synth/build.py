@@ -9,7 +9,7 @@ from pathlib import Path
 from runtime import controller_from_artifact
 from runtime.artifact import Artifact, Group
 from runtime.sim import run
-from runtime.stored import robot_to_group, scenario_to_group
+from runtime.stored import result_to_items, robot_to_group, scenario_to_group
 from synth.artifact import new_root, write_artifact
 from synth.errors import SpecError, SynthesisError
 from synth.kinds import KINDS
@@ -87,10 +87,7 @@ def simulate_into(root: Group, plan, path: str, extra_indexes=None) -> dict:
         case_indexes = dict(result.indexes)
         if extra_indexes is not None:
             case_indexes.update(extra_indexes(plan.plant, result))
-        case = Group(dict(case_indexes), {
-            "t": result.t, "q": result.q, "qd": result.qd, "q_ref": result.q_ref,
-            "qd_ref": result.qd_ref, "tau": result.tau, "tau_disturbance": result.tau_disturbance,
-            "scenario": scenario_to_group(scenario)})
+        case = Group(dict(case_indexes), {**result_to_items(result), "scenario": scenario_to_group(scenario)})
         group.items[name] = case
         indexes[name] = case_indexes
     return indexes

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from runtime.artifact import Artifact
-from runtime.laws.base import Measurement
+from runtime.laws.base import Command, Measurement
 from runtime.laws.game import (ErrorTransform, number_attr, positive_definite, positive_period,
                                refused_values, stored_design)
 from runtime.robots import PlanarArm
@@ -160,12 +160,12 @@ class AdaptiveHinfLaw:
             torque=Y @ (self.theta_nominal + theta_hat) - self.feedback @ e.s,
             theta_rate=projection(theta_hat, phi, self.M_theta, self.delta))
 
-    def step(self, t: float, measurement: Measurement) -> np.ndarray:
+    def step(self, t: float, measurement: Measurement) -> Command:
         """Torque for this sample, then θ̂ advanced by one Euler step (module docstring)."""
         out = self.evaluate(measurement, self.theta_hat)
         self.theta_hat = clip_to_ball(self.theta_hat + self.dt * out.theta_rate,
                                       self.M_theta + self.delta)
-        return out.torque
+        return Command(out.torque)
 
 
 def stored_region(artifact: Artifact, gain: str, p: int) -> tuple[np.ndarray, float, float, np.ndarray]:

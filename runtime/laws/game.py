@@ -35,7 +35,7 @@ import numpy as np
 
 from runtime.artifact import Artifact, Group
 from runtime.errors import ArtifactError
-from runtime.laws.base import Measurement
+from runtime.laws.base import Command, Measurement
 from runtime.robots import PlanarArm
 from runtime.stored import robot_from_group
 
@@ -167,7 +167,7 @@ class GameHinfLaw:
     def reset(self) -> None:
         """Nothing to reset: the law has no internal state."""
 
-    def step(self, t: float, measurement: Measurement) -> np.ndarray:
+    def step(self, t: float, measurement: Measurement) -> Command:
         """The torque of Eqs. (3.7)–(3.8) for one sample, shape (n,)."""
         e = self.transform(measurement)
         u = -self.R_inv @ e.s                                                      # Eq. (3.14)
@@ -175,8 +175,8 @@ class GameHinfLaw:
         mass = self.nominal.mass_matrix(q)
         coriolis = self.nominal.coriolis_matrix(q, qd)
         correction = np.linalg.solve(mass, u - coriolis @ e.s)
-        return (mass @ (e.qdd_r + self.transform.T12_inv @ correction)
-                + self.nominal.bias_torque(q, qd))
+        return Command(mass @ (e.qdd_r + self.transform.T12_inv @ correction)
+                       + self.nominal.bias_torque(q, qd))
 
 
 # ---------------------------------------------------------------------------- from an artifact

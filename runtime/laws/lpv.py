@@ -37,7 +37,7 @@ import numpy as np
 
 from runtime.artifact import Artifact, Group
 from runtime.errors import ArtifactError, ExpressionError
-from runtime.laws.base import Measurement
+from runtime.laws.base import Command, Measurement
 from runtime.laws.game import number_attr, positive_period
 from runtime.lpv_formulas import (ControllerHat, LPVController, combine, of_constant_terms,
                                   of_controller_at, of_controller_point, quasi_lpv_a, sf_gain,
@@ -105,12 +105,12 @@ class LPVStateFeedbackLaw:
         """u = F(ρ) x."""
         return self.gain(rho) @ np.asarray(x, float)
 
-    def step(self, t: float, measurement: Measurement) -> np.ndarray:
+    def step(self, t: float, measurement: Measurement) -> Command:
         if isinstance(self.plant, QuasiLPVPlant):
             x = np.concatenate([measurement.q - measurement.q_ref, measurement.qd - measurement.qd_ref])
             u = self.control(x, x[list(self.plant.rho_states)])
-            return robot_torque(self.plant, measurement, u)
-        return self.control(measurement.q, measurement.rho)
+            return Command(robot_torque(self.plant, measurement, u))
+        return Command(self.control(measurement.q, measurement.rho))
 
 
 class PointExpressions:
@@ -232,14 +232,14 @@ class LPVOutputFeedbackLaw:
                                    (self.eye + half) @ self.x_k + self.dt * (K.BK @ y))
         return u
 
-    def step(self, t: float, measurement: Measurement) -> np.ndarray:
+    def step(self, t: float, measurement: Measurement) -> Command:
         if isinstance(self.plant, QuasiLPVPlant):
             q_err = measurement.q - measurement.q_ref
             qd_err = measurement.qd - measurement.qd_ref
             idx = list(self.plant.rho_states)            # position errors (checked at load)
             u = self.output(-q_err, q_err[idx], qd_err[idx])
-            return robot_torque(self.plant, measurement, u)
-        return self.output(measurement.q, measurement.rho, measurement.rho_dot)
+            return Command(robot_torque(self.plant, measurement, u))
+        return Command(self.output(measurement.q, measurement.rho, measurement.rho_dot))
 
 
 # ---------------------------------------------------------------------------- from an artifact

@@ -6,7 +6,7 @@ import numpy as np
 
 from runtime.artifact import Artifact
 from runtime.errors import ArtifactError
-from runtime.laws.base import Measurement
+from runtime.laws.base import Command, Measurement
 from runtime.stored import robot_from_group
 
 
@@ -45,11 +45,11 @@ class ComputedTorqueLaw:
     def reset(self) -> None:
         self.outer.reset()
 
-    def step(self, t: float, m: Measurement) -> np.ndarray:
+    def step(self, t: float, m: Measurement) -> Command:
         e, e_dot = m.q_ref - m.q, m.qd_ref - m.qd
         u = self.outer.step(t, self.output_scale * e)
         accel = m.qdd_ref + self.Kp @ e + self.Kd @ e_dot - u
-        return self.robot.mass_matrix(m.q) @ accel + self.robot.bias_torque(m.q, m.qd)
+        return Command(self.robot.mass_matrix(m.q) @ accel + self.robot.bias_torque(m.q, m.qd))
 
 
 def discrete_controller(artifact: Artifact) -> DiscreteLTI:

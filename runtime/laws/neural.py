@@ -36,7 +36,7 @@ import numpy as np
 from runtime.artifact import Artifact
 from runtime.laws.adaptive import (check_region, clip_to_ball, initial_estimate, projection,
                                    stored_region)
-from runtime.laws.base import Measurement
+from runtime.laws.base import Command, Measurement
 from runtime.laws.game import (ErrorTransform, number_attr, positive_definite, positive_period,
                                refused_values, stored_design)
 from runtime.robots import PlanarArm
@@ -215,12 +215,12 @@ class NeuralHinfLaw:
         return NeuralEvaluation(torque=torque,
                                 theta_rate=projection(theta, phi, self.M_theta, self.delta))
 
-    def step(self, t: float, measurement: Measurement) -> np.ndarray:
+    def step(self, t: float, measurement: Measurement) -> Command:
         """Torque for this sample, then Θ advanced by one Euler step and kept in the region."""
         out = self.evaluate(measurement, self.theta)
         self.theta = clip_to_ball(self.theta + self.dt * out.theta_rate,
                                   self.M_theta + self.delta)
-        return out.torque
+        return Command(out.torque)
 
 
 def from_artifact(artifact: Artifact) -> NeuralHinfLaw:

@@ -1,0 +1,64 @@
+"""Supervisors: between the measurements and a bank of laws, choosing which law runs.
+
+A supervisor is itself a controller (``reset``, ``step``, ``dt``), so the simulation loop and
+somebody else's control loop run it like any law.  Its rule sees the current law's name and
+the measurement (which carries the detected configuration, the locked joints and the
+detected Markov mode; detection delays are the scenario's, ``runtime.sim``), and returns the
+name of the law to run.  The command's status reports the index of the running law.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Mapping
+
+from runtime.laws.base import Command, Controller, Measurement
+
+Rule = Callable[[str, Measurement], str]
+
+
+class Supervisor:
+    """Runs ``bank[name]`` where ``name = rule(current, measurement)``, starting at ``initial``.
+
+    Every law of the bank must share one control period.  A law that is switched to starts
+    from its own reset state; laws that hand their internal state over (the adaptive
+    designs of Sect. 5.6.4) do it through their own rule.
+    """
+
+    def __init__(self, bank: Mapping[str, Controller], rule: Rule, initial: str):
+        if not bank:
+            raise ValueError("a supervisor needs at least one law")
+        if initial not in bank:
+            raise ValueError(f"initial law {initial!r} is not in the bank {sorted(bank)}")
+        periods = {float(law.dt) for law in bank.values()}
+        if len(periods) != 1:
+            raise ValueError(f"the laws of a bank must share one control period, got {sorted(periods)}")
+        self.bank, self.rule, self.initial = dict(bank), rule, initial
+        self.names = tuple(self.bank)
+        self.dt = periods.pop()
+        self.active = initial
+
+    def reset(self) -> None:
+        for law in self.bank.values():
+            law.reset()
+        self.active = self.initial
+
+    def step(self, t: float, measurement: Measurement) -> Command:
+        chosen = self.rule(self.active, measurement)
+        if chosen not in self.bank:
+            raise ValueError(f"supervisor rule chose {chosen!r}, not a law of the bank {self.names}")
+        if chosen != self.active:
+            self.bank[chosen].reset()
+            self.active = chosen
+        command = self.bank[chosen].step(t, measurement)
+        return Command(command.u, command.brakes, {**command.status, "law": float(self.names.index(chosen))})
+
+
+def by_configuration(table: Mapping[str, str]) -> Rule:
+    """The rule that runs ``table[configuration]`` for the detected configuration, and keeps
+    the current law for a configuration the table does not name."""
+    table = dict(table)
+
+    def rule(current: str, measurement: Measurement) -> str:
+        return table.get(measurement.configuration, current)
+
+    return rule
