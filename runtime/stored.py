@@ -7,36 +7,9 @@ import numpy as np
 from runtime.artifact import Group
 from runtime.errors import ArtifactError
 from runtime.disturbance import SHAPES
-from runtime.robots import PlanarArm
+from runtime.robots import robot_from_group, robot_to_group
 from runtime.sim import Scenario
 from runtime.trajectory import QuinticTrajectory
-
-_ARRAYS = ("masses", "lengths", "coms", "inertias", "viscous_friction")
-
-
-def robot_to_group(robot: PlanarArm) -> Group:
-    """Link parameters as (n,) datasets (kg, m, m, kg m², N m s/rad); gravity, payload as attributes."""
-    return Group(attrs={"model": "planar_arm", "gravity": float(robot.gravity), "payload": float(robot.payload)},
-                 items={name: np.array(getattr(robot, name), dtype=float) for name in _ARRAYS})
-
-
-def robot_from_group(group: Group) -> PlanarArm:
-    """The PlanarArm stored by :func:`robot_to_group`; ArtifactError if anything is off."""
-    if not isinstance(group, Group) or group.attrs.get("model") != "planar_arm":
-        raise ArtifactError("robot group is missing or is not a 'planar_arm' model")
-    values = {}
-    for name in _ARRAYS:
-        value = group.items.get(name)
-        if not isinstance(value, np.ndarray) or value.dtype.kind != "f" or value.ndim != 1:
-            raise ArtifactError(f"robot dataset '{name}' is missing or not a vector")
-        values[name] = value
-    try:
-        return PlanarArm(values["masses"], values["lengths"], values["coms"], values["inertias"],
-                         viscous_friction=values["viscous_friction"],
-                         gravity=float(group.attrs.get("gravity", np.nan)),
-                         payload=float(group.attrs.get("payload", np.nan)))
-    except (ValueError, TypeError) as exc:
-        raise ArtifactError(f"robot parameters are invalid: {exc}") from None
 
 
 def scenario_to_group(scenario: Scenario) -> Group:

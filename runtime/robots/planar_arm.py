@@ -24,6 +24,15 @@ V = g Σ_k β_k sin φ_k.  In absolute angles the Christoffel form of the Coriol
 Cφ_kj = D_kj sin(φ_k − φ_j) φ̇_j, and because φ = L q is linear the joint-space quantities are
 M = Lᵀ Mφ L, C = Lᵀ Cφ L and G = Lᵀ (g β ∘ cos φ).  The dynamics are linear in
 θ = (δ_k, β_k, f_v,k)_{k=1..n} once the link lengths and g are known (Property 4.1, Eq. 4.1).
+
+Derivatives (for :meth:`PlanarArm.linearize`).  Write S = D ∘ sin(φ_k − φ_j),
+K = D ∘ cos(φ_k − φ_j), α = L q̈ and ω = φ̇ = L q̇.  The absolute-angle torque is
+τφ = K α + S ω² + g β ∘ cos φ (ω² elementwise), and differentiating each entry,
+
+    ∂τφ/∂φ = S diag(α) − diag(S α) + diag(K ω²) − K diag(ω²) − diag(g β ∘ sin φ),
+    ∂τφ/∂ω = 2 S diag(ω).
+
+With φ = L q, ∂(M q̈ + b)/∂q at fixed q̇, q̈ is Lᵀ (∂τφ/∂φ) L, and ∂b/∂q̇ = Lᵀ (∂τφ/∂ω) L + diag(f_v).
 """
 
 from __future__ import annotations
@@ -33,8 +42,16 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from runtime.artifact import Group
+from runtime.errors import ArtifactError
+from runtime.robots.linearization import Linearization
+
+#: The ``model`` attribute of a stored planar arm (:func:`to_group`).
+NAME = "planar_arm"
+
 _LINK_KEYS = ("mass", "length", "com", "inertia")
 _ARM_KEYS = ("links", "viscous_friction", "gravity", "payload")
+_STORED_ARRAYS = ("masses", "lengths", "coms", "inertias", "viscous_friction")
 
 
 #: Largest magnitude of any arm parameter (kg, m, kg m², N m s/rad, m/s²): far above any
@@ -390,6 +407,58 @@ class PlanarArm:
         phi = self._absolute(q, "q")
         return float(self._gravity_moments @ np.sin(phi))
 
+    def linearize(self, q, qd, tau) -> Linearization:
+        """The Jacobians of the state equation ẋ = f(x, τ) at one operating point.
+
+        With x = [q; q̇] and f(x, τ) = [q̇; M(q)⁻¹ (τ − b(q, q̇))] from Eq. (2.1),
+
+            A = [[0, I], [−M⁻¹ ∂(M q̈ + b)/∂q, −M⁻¹ ∂b/∂q̇]],   B = [[0], [M⁻¹]],
+
+        with q̈ the acceleration f gives at (q, q̇, τ); the derivatives are the closed forms of
+        the module docstring, so A and B are exact (no finite differences).
+
+        Parameters
+        ----------
+        q, qd, tau : array_like, shape (n,)
+            Operating point: joint angles (rad), velocities (rad/s) and torques (N m).
+
+        Returns
+        -------
+        Linearization
+            ``A`` of shape (2 n, 2 n) and ``B`` of shape (2 n, n).
+
+        Notes
+        -----
+        Sect. 6.3 linearizes the reduced model (6.3) of the controlled joints about (q₀, q̇₀)
+        with B̄ = [0; M̄⁻¹]; for a fully actuated arm M̄ = M and b̄ = b, and its Ā is this A with
+        the term (∂M⁻¹/∂q) τ₀ left out, i.e. this A at τ = 0.  At the operating points of
+        Table 6.3 (q̇₀ = 0 on a horizontal arm) b = 0, so τ = 0 holds the arm still and the two
+        agree.  The error coordinates x^d − x of Eq. (6.4) leave A unchanged, and Eq. (6.4)
+        then adds B̄ [K_P K_D] for the PD pre-compensation.
+        """
+        n = self._masses.size
+        phi, cos_d, sin_d = self._angle_differences(q)
+        qd = self._joint_vector(qd, "qd")
+        mass = self._mass_from(cos_d)
+        qdd = np.linalg.solve(mass, self._joint_vector(tau, "tau") - self._bias_from(phi, sin_d, qd))
+        sine = self._coupling * sin_d
+        cosine = self._coupling * cos_d
+        alpha = self._lower @ qdd
+        omega = self._lower @ qd
+        omega_sq = omega * omega
+        d_absolute = (sine * alpha - cosine * omega_sq
+                      + np.diag(cosine @ omega_sq - sine @ alpha
+                                - self._gravity_moments * np.sin(phi)))
+        d_position = self._lower_t @ d_absolute @ self._lower
+        d_velocity = self._lower_t @ (2.0 * sine * omega) @ self._lower + np.diag(self._friction)
+        lower = np.linalg.solve(mass, np.hstack([-d_position, -d_velocity, np.eye(n)]))
+        a = np.zeros((2 * n, 2 * n))
+        a[:n, n:] = np.eye(n)
+        a[n:] = lower[:, :2 * n]
+        b = np.zeros((2 * n, n))
+        b[n:] = lower[:, 2 * n:]
+        return Linearization(a, b)
+
     # ------------------------------------------------------------------ kinematics
 
     def joint_positions(self, q) -> np.ndarray:
@@ -490,3 +559,37 @@ class PlanarArm:
         regressor[:, 1::3] = self._lower_t @ first_moment
         regressor[:, 2::3] = np.diag(qd)
         return regressor
+
+
+# ---------------------------------------------------------------------- storage
+
+
+def to_group(robot: PlanarArm) -> Group:
+    """Link parameters as (n,) datasets (kg, m, m, kg m², N m s/rad); gravity, payload as attributes."""
+    return Group(attrs={"model": NAME, "gravity": float(robot.gravity),
+                        "payload": float(robot.payload)},
+                 items={name: np.array(getattr(robot, name), dtype=float)
+                        for name in _STORED_ARRAYS})
+
+
+def from_group(group: Group) -> PlanarArm:
+    """The PlanarArm stored by :func:`to_group`; ArtifactError if anything is off."""
+    if not isinstance(group, Group) or group.attrs.get("model") != NAME:
+        raise ArtifactError(f"robot group is missing or is not a '{NAME}' model")
+    values = {}
+    for name in _STORED_ARRAYS:
+        value = group.items.get(name)
+        if not isinstance(value, np.ndarray) or value.dtype.kind != "f" or value.ndim != 1:
+            raise ArtifactError(f"robot dataset '{name}' is missing or not a vector")
+        values[name] = value
+    try:
+        return PlanarArm(values["masses"], values["lengths"], values["coms"], values["inertias"],
+                         viscous_friction=values["viscous_friction"],
+                         gravity=float(group.attrs.get("gravity", np.nan)),
+                         payload=float(group.attrs.get("payload", np.nan)))
+    except (ValueError, TypeError) as exc:
+        raise ArtifactError(f"robot parameters are invalid: {exc}") from None
+
+
+#: The robot class whose instances :func:`to_group` stores.
+MODEL = PlanarArm
