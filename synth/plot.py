@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402  (backend first: no display on bui
 import numpy as np  # noqa: E402
 
 from runtime.artifact import Artifact, Group  # noqa: E402
+from runtime.events import Event  # noqa: E402
 
 
 def plot_artifact(artifact: Artifact, out_dir: Path) -> list[Path]:
@@ -55,16 +56,32 @@ class _StoredRun:
 
     def __init__(self, group: Group):
         self.t, self.q, self.q_ref, self.tau = (group.items[k] for k in ("t", "q", "q_ref", "tau"))
+        events = group.items.get("events")
+        self.events = () if events is None else tuple(
+            Event(float(t), str(what), int(joint)) for t, what, joint in
+            zip(events.items["time"], events.items["what"], events.items["joint"]))
+
+
+def _event_label(event) -> str:
+    """``t_f`` for a fault (as the book's figures), else the event's name, with the joint."""
+    name = "t_f" if event.what.startswith("fault") else event.what.replace("_", " ")
+    return f"{name} (joint {event.joint + 1})" if event.joint >= 0 else name
 
 
 def plot_runs(results: dict, path, title: str) -> Path:
-    """Joint positions (with references) and torques against time, one column per case."""
+    """Joint positions (with references) and torques against time, one column per case, with
+    the run's events (faults as t_f, brakes, mode jumps) marked."""
     fig, axes = plt.subplots(2, len(results), figsize=(5 * len(results), 6), squeeze=False)
     for col, (name, r) in enumerate(results.items()):
         for j in range(r.q.shape[1]):
             line, = axes[0, col].plot(r.t, np.rad2deg(r.q[:, j]), label=rf"$q_{j + 1}$")
             axes[0, col].plot(r.t, np.rad2deg(r.q_ref[:, j]), "--", color=line.get_color(), lw=0.8)
             axes[1, col].plot(r.t, r.tau[:, j], label=rf"$\tau_{j + 1}$")
+        for event in r.events:
+            for ax in axes[:, col]:
+                ax.axvline(event.time, color="0.3", ls=":", lw=1.0)
+            axes[0, col].annotate(_event_label(event), (event.time, 1.0), xycoords=("data", "axes fraction"),
+                                  xytext=(3, -12), textcoords="offset points", fontsize=8)
         axes[0, col].set_title(f"{title}: {name.replace('_', ' ')}")
         axes[0, col].set_ylabel("joint position (deg)")
         axes[1, col].set_ylabel("torque (N m)")
