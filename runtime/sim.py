@@ -37,7 +37,7 @@ class Scenario:
     The plant starts at rest on the reference's initial position, in ``initial_configuration``
     (one letter per joint, ``A`` or ``P``; default all active) with the joints of
     ``initial_locked`` held.  ``index_horizon`` is the t_r of Eqs. (2.23)–(2.24); it defaults
-    to the time the reference comes to rest.  ``noise_std`` (rad, rad/s) adds seeded Gaussian
+    to the time the reference comes to rest, or the end of a shorter run.  ``noise_std`` (rad, rad/s) adds seeded Gaussian
     noise to the measured q and q̇.  ``indexes`` names the entries of ``runtime.indexes.INDEXES``
     to compute.
     """
@@ -62,7 +62,7 @@ class Scenario:
             raise ValueError("simulation duration must be positive")
         if not (np.isfinite(self.dt) and 0 < self.dt <= self.duration):
             raise ValueError("simulation dt must be positive and at most the duration")
-        horizon = self.reference.duration if self.index_horizon is None else self.index_horizon
+        horizon = min(self.reference.duration, self.duration) if self.index_horizon is None else self.index_horizon
         if not 0 < horizon <= self.duration + 1e-12:
             raise ValueError(f"index horizon {horizon} must lie within the simulated {self.duration} s")
         object.__setattr__(self, "index_horizon", float(horizon))
