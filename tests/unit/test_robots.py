@@ -17,7 +17,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from runtime.robots import PlanarArm
+import runtime.stored
+from runtime.artifact import Group
+from runtime.errors import ArtifactError
+from runtime.robots import (MODELS, Linearization, PlanarArm, RobotModel, planar_arm,
+                            robot_from_group, robot_to_group)
 
 UARM = {
     "links": [
@@ -362,6 +366,98 @@ def test_one_link_pendulum_closed_form(q, payload):
     expected_acceleration = (tau - f * 2.0 - (m * lc + payload * l) * g * math.cos(q)) / joint_inertia
     np.testing.assert_allclose(arm.forward_dynamics([q], [2.0], [tau]), [expected_acceleration],
                                rtol=1e-13, atol=1e-13)
+
+
+# ---------------------------------------------------------------- linearization, Sect. 6.3
+
+FD_STEP = 1e-5
+
+
+def state_derivative(arm, x, tau):
+    n = arm.n
+    return np.concatenate([x[n:], arm.forward_dynamics(x[:n], x[n:], tau)])
+
+
+def central_jacobian(f, x, h):
+    """∂f/∂x by second-order central differences, one column per coordinate."""
+    return np.column_stack([(f(x + h * e) - f(x - h * e)) / (2 * h) for e in np.eye(x.size)])
+
+
+@pytest.mark.parametrize("n", [2, 3, 4])
+@pytest.mark.parametrize("seed", range(5))
+def test_linearize_matches_central_differences_of_forward_dynamics(n, seed):
+    """At h = 1e-5 the central-difference error h² |f‴| / 6 + ε |f| / h is below 1e-9 relative
+    (7e-10 at worst over these cases), so 1e-6 bounds it and still catches any wrong term."""
+    rng = np.random.default_rng(1000 * n + seed)
+    arm = make_arm(random_parameters(rng, n, gravity=9.81))
+    q, qd, tau = random_state(rng, n, count=3)
+    tau = 5.0 * tau
+    x = np.concatenate([q, qd])
+    linear = arm.linearize(q, qd, tau)
+    assert isinstance(linear, Linearization)
+    assert linear.A.shape == (2 * n, 2 * n) and linear.B.shape == (2 * n, n)
+    a = central_jacobian(lambda x_: state_derivative(arm, x_, tau), x, FD_STEP)
+    b = central_jacobian(lambda t: state_derivative(arm, x, t), tau, FD_STEP)
+    np.testing.assert_allclose(linear.A, a, rtol=1e-6, atol=1e-6 * np.max(np.abs(a)))
+    np.testing.assert_allclose(linear.B, b, rtol=1e-6, atol=1e-6 * np.max(np.abs(b)))
+    np.testing.assert_array_equal(linear.A[:n], np.hstack([np.zeros((n, n)), np.eye(n)]))
+    np.testing.assert_array_equal(linear.B[:n], np.zeros((n, n)))
+
+
+@pytest.mark.parametrize("q", [-2.0, 0.0, 0.7, math.pi / 2])
+def test_linearize_one_link_pendulum_by_hand(q):
+    """q̈ = (τ − f q̇ − g β cos q) / δ, so ∂q̈/∂q = g β sin q / δ, ∂q̈/∂q̇ = −f/δ, ∂q̈/∂τ = 1/δ."""
+    m, l, lc, inertia, g, f, payload = 1.3, 0.6, 0.25, 0.02, 9.81, 0.15, 0.4
+    arm = PlanarArm([m], [l], [lc], [inertia], viscous_friction=f, gravity=g, payload=payload)
+    joint_inertia = inertia + m * lc**2 + payload * l**2
+    first_moment = m * lc + payload * l
+    linear = arm.linearize([q], [2.0], [0.3])
+    np.testing.assert_allclose(
+        linear.A, [[0.0, 1.0], [g * first_moment * math.sin(q) / joint_inertia, -f / joint_inertia]],
+        rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(linear.B, [[0.0], [1.0 / joint_inertia]], rtol=1e-14)
+
+
+def test_linearize_rejects_wrong_shapes():
+    arm = PlanarArm.from_dict(UARM)
+    with pytest.raises(ValueError, match=r"tau has shape \(2,\), expected \(3,\)"):
+        arm.linearize(np.zeros(3), np.zeros(3), np.zeros(2))
+
+
+# ---------------------------------------------------------------- protocol and storage
+
+
+def test_registry_names_its_modules_and_the_arm_is_a_robot_model():
+    assert dict(MODELS) == {"planar_arm": planar_arm}
+    for name, module in MODELS.items():
+        assert module.NAME == name
+        assert {"MODEL", "to_group", "from_group"} <= set(vars(module))
+    assert isinstance(PlanarArm.from_dict(UARM), RobotModel)
+
+
+def test_stored_arm_round_trips_through_the_registry():
+    rng = np.random.default_rng(7)
+    arm = make_arm(random_parameters(rng, 4, gravity=9.81))
+    group = robot_to_group(arm)
+    assert group.attrs["model"] == "planar_arm"
+    assert robot_from_group(group).to_dict() == arm.to_dict()
+    assert runtime.stored.robot_to_group is robot_to_group
+    assert runtime.stored.robot_from_group is robot_from_group
+
+
+def test_stored_robot_of_unknown_model_or_class_is_refused():
+    group = robot_to_group(PlanarArm.from_dict(UARM))
+    group.attrs["model"] = "closed_chain"
+    with pytest.raises(ArtifactError, match="model 'closed_chain'; expected one of"):
+        robot_from_group(group)
+    with pytest.raises(ArtifactError, match="robot group is missing"):
+        robot_from_group(np.zeros(3))
+    group = robot_to_group(PlanarArm.from_dict(UARM))
+    del group.items["coms"]
+    with pytest.raises(ArtifactError, match="robot dataset 'coms'"):
+        robot_from_group(group)
+    with pytest.raises(TypeError, match="no robot model stores Group"):
+        robot_to_group(Group())
 
 
 # ---------------------------------------------------------------- linear parameterization

@@ -22,7 +22,9 @@ FORBIDDEN = {"scipy", "cvxpy", "control", "yaml", "matplotlib", "sympy", "synth"
 
 # The modules the design names; any further module found in the package is checked too.
 REQUIRED = {"runtime", "runtime.artifact", "runtime.errors", "runtime.expr", "runtime.robots",
-            "runtime.sim", "runtime.stored", "runtime.indexes", "runtime.laws", "runtime.laws.lti"}
+            "runtime.robots.planar_arm", "runtime.robots.actuation",
+            "runtime.robots.linearization", "runtime.sim", "runtime.stored", "runtime.indexes",
+            "runtime.laws", "runtime.laws.lti"}
 
 PROBE = """
 import importlib, json, sys
