@@ -451,12 +451,12 @@ class PlanarArm:
                                 - self._gravity_moments * np.sin(phi)))
         d_position = self._lower_t @ d_absolute @ self._lower
         d_velocity = self._lower_t @ (2.0 * sine * omega) @ self._lower + np.diag(self._friction)
-        lower = np.linalg.solve(mass, np.hstack([-d_position, -d_velocity, np.eye(n)]))
+        acceleration_rows = np.linalg.solve(mass, np.hstack([-d_position, -d_velocity, np.eye(n)]))
         a = np.zeros((2 * n, 2 * n))
         a[:n, n:] = np.eye(n)
-        a[n:] = lower[:, :2 * n]
+        a[n:] = acceleration_rows[:, :2 * n]
         b = np.zeros((2 * n, n))
-        b[n:] = lower[:, 2 * n:]
+        b[n:] = acceleration_rows[:, 2 * n:]
         return Linearization(a, b)
 
     # ------------------------------------------------------------------ kinematics
