@@ -32,7 +32,8 @@ K = D ∘ cos(φ_k − φ_j), α = L q̈ and ω = φ̇ = L q̇.  The absolute-an
     ∂τφ/∂φ = S diag(α) − diag(S α) + diag(K ω²) − K diag(ω²) − diag(g β ∘ sin φ),
     ∂τφ/∂ω = 2 S diag(ω).
 
-With φ = L q, ∂(M q̈ + b)/∂q at fixed q̇, q̈ is Lᵀ (∂τφ/∂φ) L, and ∂b/∂q̇ = Lᵀ (∂τφ/∂ω) L + diag(f_v).
+With φ = L q, ∂(M q̈ + b)/∂q at fixed q̇, q̈ is Lᵀ (∂τφ/∂φ) L, and
+∂b/∂q̇ = Lᵀ (∂τφ/∂ω) L + diag(f_v).
 """
 
 from __future__ import annotations
@@ -565,7 +566,8 @@ class PlanarArm:
 
 
 def to_group(robot: PlanarArm) -> Group:
-    """Link parameters as (n,) datasets (kg, m, m, kg m², N m s/rad); gravity, payload as attributes."""
+    """The arm as an artifact group: link parameters as (n,) datasets (kg, m, m, kg m²,
+    N m s/rad), ``model``, ``gravity`` and ``payload`` as attributes."""
     return Group(attrs={"model": NAME, "gravity": float(robot.gravity),
                         "payload": float(robot.payload)},
                  items={name: np.array(getattr(robot, name), dtype=float)
