@@ -167,7 +167,7 @@ def read_artifact(path: str | Path, *, allow_unverified: bool = False) -> Artifa
     if not integral or int(version) != FORMAT_VERSION:
         hint = ("it was written by an older synth: rebuild it from its spec with 'synth build'"
                 if integral and int(version) < FORMAT_VERSION else f"this runtime reads {FORMAT_VERSION}")
-        shown = int(version) if integral else version
+        shown = version.item() if isinstance(version, np.ndarray) and version.ndim == 0 else version
         raise ArtifactError(f"{path}: format_version {shown!r} is not supported ({hint})")
     stored = attrs.get(HASH_ATTR)
     if not isinstance(stored, str) or stored != content_hash(root):

@@ -163,7 +163,7 @@ def test_runtime_laws_from_artifacts_equal_the_stage_1_laws(tmp_path):
         assert type(controller) is type(direct) and controller.dt == direct.dt
         for _ in range(5):          # stateful: the estimates must evolve identically as well
             m = Measurement(*rng.uniform(-1.0, 1.0, (5, 3)))
-            np.testing.assert_array_equal(controller.step(0.0, m), direct.step(0.0, m))
+            np.testing.assert_array_equal(controller.step(0.0, m).u, direct.step(0.0, m).u)
 
 
 
@@ -200,7 +200,7 @@ class Recorder:
         self.norms = []
 
     def step(self, t, measurement):
-        torque = self.controller.step(t, measurement)
+        torque = self.controller.step(t, measurement).u
         estimate = getattr(self.controller, self.attribute)
         self.norms.append(float(estimate @ estimate))
         return torque
@@ -224,8 +224,9 @@ def test_projection_keeps_the_estimate_in_the_region_along_the_book_run(name, at
 def test_projection_is_active_and_holds_for_a_tight_region(tmp_path):
     """A region too small for the plant's offset: the estimate reaches past M_θ and stays
     within M_θ + δ; the law still tracks."""
-    simulation = {"duration": 2.5, "trajectory": {"q0": [0, 0, 0], "qf": [-20, 30, -30], "T": [2.5] * 3},
-                  "mismatch": {"mass": 1.1, "inertia": 1.1, "viscous_friction": 0.05, "payload": 0.05}}
+    simulation = {"duration": 2.5, "reference": {"q0": [0, 0, 0], "qf": [-20, 30, -30], "T": [2.5] * 3},
+                  "mismatch": {"mass": 1.1, "inertia": 1.1, "viscous_friction": 0.05, "payload": 0.05},
+                  "cases": {"without_disturbance": {}}}
     data = with_changes(ADAPTIVE, (("adaptation", "M_theta"), 5e-4), (("adaptation", "delta"), 1e-4),
                         (("simulation",), simulation))
     artifact = read_artifact(built(data, tmp_path))
@@ -239,8 +240,8 @@ def test_projection_is_active_and_holds_for_a_tight_region(tmp_path):
 def test_a_diverging_simulation_is_a_synthesis_error(tmp_path):
     """A variable-structure gain far too high for the 1 kHz loop chatters the run to overflow."""
     simulation = {"duration": 0.05, "index_horizon": 0.05,
-                  "trajectory": {"q0": [0, 0, 0], "qf": [-20, 30, -30], "T": [4.0] * 3},
-                  "mismatch": {"mass": 1.1}}
+                  "reference": {"q0": [0, 0, 0], "qf": [-20, 30, -30], "T": [4.0] * 3},
+                  "mismatch": {"mass": 1.1}, "cases": {"without_disturbance": {}}}
     data = with_changes(NEURAL, (("network", "vsc_gain"), 1e6), (("simulation",), simulation))
     with pytest.raises(SynthesisError, match="simulation case 'without_disturbance' diverged"):
         built(data, tmp_path)

@@ -57,7 +57,7 @@ def simulate(law, robot: PlanarArm, duration: float, on_step) -> None:
     q, qd = np.array([0.2, -0.2, 0.1]), np.zeros(3)
     for k in range(round(duration / law.dt)):
         t = k * law.dt
-        tau = law.step(t, measure(t, q, qd))
+        tau = law.step(t, measure(t, q, qd)).u
         x = rk4(lambda _, x: np.concatenate([x[3:], robot.forward_dynamics(x[:3], x[3:], tau)]),
                 np.concatenate([q, qd]), t, law.dt)
         q, qd = x[:3], x[3:]
@@ -152,7 +152,7 @@ def test_adaptive_step_is_explicit_euler_and_reset_restores_theta0():
     law = adaptive_law(nominal_arm(), dt=1e-3)
     m = random_measurement(np.random.default_rng(5))
     rate = law.evaluate(m, law.theta0).theta_rate
-    torque = law.step(0.0, m)
+    torque = law.step(0.0, m).u
     np.testing.assert_array_equal(torque, law.evaluate(m, law.theta0).torque)
     np.testing.assert_allclose(law.theta_hat, law.theta0 + 1e-3 * rate, rtol=1e-15)
     law.reset()

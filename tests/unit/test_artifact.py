@@ -1,4 +1,4 @@
-"""The artifact contract (DESIGN.md, format_version 1): round trip, refusals, atomic writes.
+"""The artifact contract (DESIGN.md, format_version 2): round trip, refusals, atomic writes.
 
 Every refusal is checked for the reason it gives, not only for the exception type: a user
 told "hash mismatch" about a file that is merely truncated would look for the wrong fault.
@@ -59,7 +59,7 @@ def test_round_trip_keeps_every_value_and_type(tmp_path):
     assert re.fullmatch(r"[0-9a-f]{64}", digest)
     assert root.attrs[HASH_ATTR] == digest == content_hash(root)
     assert root.attrs["format"] == "synth-artifact"
-    assert int(root.attrs["format_version"]) == 1
+    assert int(root.attrs["format_version"]) == 2
     assert art.kind == "hinf" and art.verified is True
     assert root.attrs["name"] == "round_trip" and root.attrs["spec_sha256"] == SPEC_SHA
 
@@ -178,12 +178,21 @@ def test_hdf5_with_another_format_name_is_refused(tmp_path):
         read_artifact(path)
 
 
-@pytest.mark.parametrize("version", [0, 2, 99])
+@pytest.mark.parametrize("version", [0, 1, 3, 99, "x", 2.0])
 def test_wrong_format_version_is_refused_as_such(tmp_path, version):
     root = sample_tree()
     root.attrs["format_version"] = version   # hashed correctly: only the version is wrong
     path, _ = written(tmp_path, root)
-    with pytest.raises(ArtifactError, match=f"format_version {version} is not supported"):
+    with pytest.raises(ArtifactError, match=f"format_version {version!r} is not supported"):
+        read_artifact(path)
+
+
+@pytest.mark.parametrize("version", [0, 1])
+def test_artifact_of_an_older_format_says_to_rebuild(tmp_path, version):
+    root = sample_tree()
+    root.attrs["format_version"] = version
+    path, _ = written(tmp_path, root)
+    with pytest.raises(ArtifactError, match="older synth: rebuild it from its spec with 'synth build'"):
         read_artifact(path)
 
 
@@ -410,7 +419,7 @@ def test_failed_first_write_leaves_nothing(tmp_path):
 
 
 def test_writer_constants_match_contract():
-    assert FORMAT == "synth-artifact" and FORMAT_VERSION == 1 and HASH_ATTR == "content_sha256"
+    assert FORMAT == "synth-artifact" and FORMAT_VERSION == 2 and HASH_ATTR == "content_sha256"
     root = new_root("h2", "n", SPEC_SHA, False)
     assert set(root.attrs) == {"format", "format_version", "kind", "name", "synth_version",
                                "spec_sha256", "verified"}

@@ -178,7 +178,7 @@ def test_law_reduces_to_eq_318_for_scalar_weights():
                     + nominal.coriolis_matrix(m.q, m.qd) @ (m.qd_ref - ratio * q_err)
                     + nominal.friction_torque(m.qd) + nominal.gravity_torque(m.q)
                     - (ratio * q_err + qd_err) / r)
-        np.testing.assert_allclose(law.step(0.0, m), expected, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(law.step(0.0, m).u, expected, rtol=1e-12, atol=1e-12)
 
 
 def test_closed_loop_is_eq_36_for_non_commuting_t12():
@@ -193,7 +193,7 @@ def test_closed_loop_is_eq_36_for_non_commuting_t12():
     law = GameHinfLaw(nominal, design.T0, design.R, dt=1e-3)
     for _ in range(5):
         m = random_measurement(rng)
-        tau = law.step(0.0, m)
+        tau = law.step(0.0, m).u
         qdd = robot.forward_dynamics(m.q, m.qd, tau)
         delta = nominal.inverse_dynamics(m.q, m.qd, qdd) - tau                 # Eq. (3.2)
         x_err = np.concatenate([m.q - m.q_ref, m.qd - m.qd_ref])
@@ -244,7 +244,7 @@ def test_law_tracks_with_an_exact_model():
                         qd_ref=amplitude * omega * np.cos(omega * t),
                         qdd_ref=-amplitude * omega**2 * np.sin(omega * t))
         errors.append(np.abs(m.q - m.q_ref).max())
-        q, qd = rk4_hold(robot, q, qd, law.step(t, m), law.dt)
+        q, qd = rk4_hold(robot, q, qd, law.step(t, m).u, law.dt)
     assert max(errors[-250:]) < 0.01 * errors[0]
 
 

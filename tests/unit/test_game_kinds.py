@@ -43,11 +43,13 @@ MIXED = {
 }
 # A short version of the Sect. 3.5.2 run (the specs in specs/ simulate 4 s).
 SHORT_RUN = {
-    "duration": 2.0, "trajectory": {"q0": [0, 0, 0], "qf": [-20, 30, -30], "T": [1.7, 2.0, 2.0]},
-    "disturbance": {"shape": "decaying_sine", "amplitude": [-0.08, 0.04, -0.02], "rate": 2.0,
-                    "omega": 2 * math.pi, "t_start": 0.75},
+    "duration": 2.0, "reference": {"q0": [0, 0, 0], "qf": [-20, 30, -30], "T": [1.7, 2.0, 2.0]},
     "mismatch": {"mass": 1.1, "inertia": 1.1, "viscous_friction": 0.05, "payload": 0.05},
+    "cases": {"without_disturbance": {}, "with_disturbance": {"disturbance": {
+        "shape": "decaying_sine", "amplitude": [-0.08, 0.04, -0.02], "rate": 2.0,
+        "omega": 2 * math.pi, "t_start": 0.75}}},
 }
+DISTURBANCE = ("cases", "with_disturbance", "disturbance")
 
 
 def random_measurements(seed: int, count: int = 5):
@@ -97,12 +99,12 @@ def test_explicit_robot_parameters_are_accepted():
     (HINF, (("robot",), "puma"), "robot", "not a valid choice"),
     (HINF, (("gain",), 1), "gain", "unknown key"),
     (HINF, (("simulation",), dict(SHORT_RUN, dt=0.003)), "controller", "not a multiple"),
-    (HINF, (("simulation",), with_changes(SHORT_RUN, (("disturbance", "rate"), 0))),
-     "simulation.disturbance.rate.0", "out of range"),
-    (HINF, (("simulation",), with_changes(SHORT_RUN, (("disturbance", "sigma"), 0.5))),
-     "simulation.disturbance.sigma", "unknown key"),
-    (HINF, (("simulation",), with_changes(SHORT_RUN, (("disturbance", "t_start"), None))),
-     "simulation.disturbance.t_start", "missing required key"),
+    (HINF, (("simulation",), with_changes(SHORT_RUN, ((*DISTURBANCE, "rate"), 0))),
+     "simulation.cases.with_disturbance.disturbance.rate.0", "out of range"),
+    (HINF, (("simulation",), with_changes(SHORT_RUN, ((*DISTURBANCE, "sigma"), 0.5))),
+     "simulation.cases.with_disturbance.disturbance.sigma", "unknown key"),
+    (HINF, (("simulation",), with_changes(SHORT_RUN, ((*DISTURBANCE, "t_start"), None))),
+     "simulation.cases.with_disturbance.disturbance.t_start", "missing required key"),
     (MIXED, (("game", "R"), 4), "game", "exactly one of gamma"),
     (MIXED, (("game", "R_rtol"), 0.1), "game.R_rtol", "unknown key"),
     (MIXED, (("game", "Q2"), [1, 2, 3]), "game.Q2", "has shape 3x3"),
@@ -214,7 +216,7 @@ def test_runtime_law_from_artifact_equals_the_stage_1_law(tmp_path):
         direct = GameHinfLaw(read(data).robot, design.T0, design.R, dt=1e-3)
         assert controller.dt == direct.dt
         for m in random_measurements(3):
-            np.testing.assert_array_equal(controller.step(0.0, m), direct.step(0.0, m))
+            np.testing.assert_array_equal(controller.step(0.0, m).u, direct.step(0.0, m).u)
 
 
 
@@ -265,7 +267,7 @@ def independent_w(problem, solution, plant, case) -> np.ndarray:
     for k in range(case.t.size):
         q, qd = case.q[k], case.qd[k]
         qdd = plant.forward_dynamics(q, qd, case.tau[k] + case.tau_disturbance[k])
-        ref = case.scenario.trajectory(case.t[k])
+        ref = case.scenario.reference(case.t[k])
         e = np.concatenate([q - ref[0], qd - ref[1]])
         s = T0[n:] @ e
         s_dot = T0[n:] @ np.concatenate([qd - ref[1], qdd - ref[2]])

@@ -131,7 +131,7 @@ def test_sf_law_from_artifact_equals_synthesis_gain(sf_artifact):
     for rho in rng.uniform(-1.0, 1.0, (4, 1)):
         assert np.allclose(law.gain(rho), gain_at(design, rho[None])[0], rtol=1e-12, atol=1e-12)
         x = rng.normal(size=2)
-        u = law.step(0.0, Measurement(x, np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2), rho))
+        u = law.step(0.0, Measurement(x, np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2), rho)).u
         assert np.allclose(u, gain_at(design, rho[None])[0] @ x)
 
 
@@ -203,7 +203,7 @@ def test_robot_sf_law_maps_u_to_torque_by_eq_3_4():
     robot = law.plant.robot
     rng = np.random.default_rng(3)
     q, qd, q_ref, qd_ref, qdd_ref = (rng.uniform(-0.4, 0.4, 3) for _ in range(5))
-    tau = law.step(0.0, Measurement(q, qd, q_ref, qd_ref, qdd_ref))
+    tau = law.step(0.0, Measurement(q, qd, q_ref, qd_ref, qdd_ref)).u
     x = np.concatenate([q - q_ref, qd - qd_ref])
     u = gain_at(design, x[[1, 2]][None])[0] @ x                   # rho = [q~2, q~3]
     want = (robot.mass_matrix(q) @ (qdd_ref + u) + robot.coriolis_matrix(q, qd) @ qd_ref

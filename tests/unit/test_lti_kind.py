@@ -69,7 +69,7 @@ def test_runtime_computed_torque_law_matches_eq_2_3_2_4():
         u = Kd_sys["C"] @ x + Kd_sys["D"] @ y
         x = Kd_sys["A"] @ x + Kd_sys["B"] @ y
         expected = robot.mass_matrix(q) @ (qddr + Kp @ e + Kv @ ed - u) + robot.bias_torque(q, qd)
-        got = controller.step(k * controller.dt, Measurement(q, qd, qr, qdr, qddr))
+        got = controller.step(k * controller.dt, Measurement(q, qd, qr, qdr, qddr)).u
         assert np.allclose(got, expected, rtol=1e-12, atol=1e-12)
 
 

@@ -5,7 +5,7 @@ import pytest
 
 from runtime.disturbance import GaussianSine
 from runtime.indexes import l2_error, torque_effort
-from runtime.laws.base import Measurement
+from runtime.laws.base import Command, Measurement
 from runtime.robots import PlanarArm
 from runtime.sim import Scenario, run
 from runtime.trajectory import QuinticTrajectory
@@ -57,7 +57,7 @@ class _ExactComputedTorque:
 
     def step(self, t, m: Measurement):
         e, ed = m.q_ref - m.q, m.qd_ref - m.qd
-        return self.robot.inverse_dynamics(m.q, m.qd, m.qdd_ref + 400 * e + 40 * ed)
+        return Command(self.robot.inverse_dynamics(m.q, m.qd, m.qdd_ref + 400 * e + 40 * ed))
 
 
 def test_exact_model_tracks_reference_to_hold_error():

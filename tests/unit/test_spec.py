@@ -537,18 +537,21 @@ simulation:
   dt: 0.001                 # s, RK4 step of the plant
   duration: 5.0             # s
   index_horizon: 4.0        # s, t_r of Eqs. (2.23)-(2.24): all joints at their set-points
-  trajectory: {q0: [0, 0, 0], qf: [-20, 30, -30], T: [4.0, 4.0, 4.0]}   # deg, deg, s
-  disturbance:              # Sect. 2.4.2
-    shape: gaussian_sine
-    amplitude: [0.02, -0.01, 0.005]   # N m
-    omega: [10, 7.5, 5]               # rad/s
-    t_mean: 2.0                       # s
-    sigma: [0.6, 0.6, 0.6]            # s
+  reference: {q0: [0, 0, 0], qf: [-20, 30, -30], T: [4.0, 4.0, 4.0]}   # deg, deg, s
   mismatch:                 # the true arm differs from the controller's nominal model
     mass: 1.1
     inertia: 1.1
     viscous_friction: [0.05, 0.05, 0.05]   # N m s/rad, unmodelled by the controller
     payload: 0.05                          # kg at the tip, unmodelled
+  cases:
+    without_disturbance: {}
+    with_disturbance:
+      disturbance:              # Sect. 2.4.2
+        shape: gaussian_sine
+        amplitude: [0.02, -0.01, 0.005]   # N m
+        omega: [10, 7.5, 5]               # rad/s
+        t_mean: 2.0                       # s
+        sigma: [0.6, 0.6, 0.6]            # s
 """
 
 EXPLICIT = {
@@ -563,7 +566,7 @@ EXPLICIT = {
 VOCABULARY = ["kind", "name", "robot", "computed_torque", "plant", "gamma", "controller",
               "simulation", "Kp", "Kd", "output_scale", "performance_weight", "uncertainty_weight",
               "Ms", "wb", "eps", "Mu", "wbc", "eps1", "A", "B", "C", "D", "nmeas", "ncon", "min",
-              "max", "rtol", "dt", "duration", "index_horizon", "trajectory", "q0", "qf", "T",
+              "max", "rtol", "dt", "duration", "index_horizon", "reference", "q0", "qf", "T", "cases",
               "disturbance", "shape", "amplitude", "omega", "t_mean", "sigma", "mismatch", "mass",
               "inertia", "friction", "viscous_friction", "payload", "preset", "links", "length",
               "com", "gravity", "noise_std", "seed", "description", "uarm", "hinf", "h2",
@@ -592,13 +595,11 @@ def _ch2(old: str, new: str) -> str:
 
 @_QUIET
 @pytest.mark.parametrize("text, path, match", [
-    # no index_horizon: it defaults to the trajectory's 4 s, longer than the 2 s simulated
-    (_ch2("  duration: 5.0             # s\n  index_horizon: 4.0        # s, t_r of Eqs. (2.23)-(2.24): "
-          "all joints at their set-points\n", "  duration: 2.0\n"),
-     "simulation", "index horizon"),
+    # the 4 s index horizon is longer than the 2 s simulated
+    (_ch2("  duration: 5.0 ", "  duration: 2.0 "), "simulation.index_horizon", "out of range"),
     (_ch2("  dt: 0.001                 # s, RK4 step of the plant\n  duration: 5.0",
           "  dt: 0.05\n  duration: 0.04").replace("index_horizon: 4.0", "index_horizon: 0.01"),
-     "simulation", "dt must be positive and at most the duration"),
+     "simulation.cases.without_disturbance", "dt must be positive and at most the duration"),
     (_ch2("Mu: 100", "Mu: 1.0e-320"), "computed_torque.uncertainty_weight", "cannot be realized"),
     (_ch2("Ms: 2.2", "Ms: 1.0e-320"), "computed_torque", "no valid plant"),
 ])
