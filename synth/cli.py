@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -44,7 +44,10 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("build", help="build artifacts from specs (files or folders)")
     p.add_argument("specs", nargs="+", metavar="SPEC|DIR")
     p.add_argument("-o", "--out", default="artifacts", help="output folder (default: artifacts)")
-    p.add_argument("-j", "--jobs", type=int, default=1, help="parallel builds (default 1)")
+    p.add_argument("-j", "--jobs", type=_positive_int, default=1,
+                   help="parallel builds in local processes (default 1: one after the other)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="build on the Dask distributed cluster at ADDRESS (tcp://host:8786)")
     p.set_defaults(run=_build)
 
     p = sub.add_parser("verify", help="recompute certificates from artifacts alone")
@@ -73,34 +76,73 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number of at least 1, got {text!r}")
+    return value
+
+
 def _build(args) -> int:
+    """Build every spec through the campaign runner; the exit code is the worst build's.
+
+    One after the other, each build is announced before it starts; in parallel (several jobs
+    and specs, or a scheduler), each result is printed as it arrives, prefixed with its spec.
+    """
     from synth.build import specs_in
+    from synth.campaign import CampaignError, run_campaign
 
-    specs = [s for target in args.specs for s in specs_in(target)]
-    total, worst = len(specs), EXIT_OK
-    if args.jobs > 1 and total > 1:
-        with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-            futures = {pool.submit(_build_one, str(s), args.out): s for s in specs}
-            for done, future in enumerate(as_completed(futures), 1):
-                code, text = future.result()
-                print(f"[{done}/{total}] {text}", file=sys.stderr if code == EXIT_BAD_INPUT else sys.stdout)
-                worst = max(worst, code)
-    else:
-        for done, spec in enumerate(specs, 1):
-            if total > 1:
-                print(f"[{done}/{total}] building {spec} ...", flush=True)
-            code, text = _build_one(str(spec), args.out)
-            print(text, file=sys.stderr if code != EXIT_OK else sys.stdout)
-            worst = max(worst, code)
-    return worst
+    specs = [str(s) for target in args.specs for s in specs_in(target)]
+    parallel = args.scheduler is not None or (args.jobs > 1 and len(specs) > 1)
+
+    def announce(done: int) -> None:
+        if len(specs) > 1 and done < len(specs):
+            print(f"[{done + 1}/{len(specs)}] building {specs[done]} ...", flush=True)
+
+    def report(done: int, total: int, outcome) -> None:
+        code, text = _build_result(outcome)
+        if parallel:
+            text = f"[{done}/{total}] {outcome.label}: {text}"
+        print(text, file=sys.stderr if code != EXIT_OK else sys.stdout, flush=True)
+        if not parallel:
+            announce(done)
+
+    if not parallel:
+        announce(0)
+    try:
+        outcomes = run_campaign(_build_one, [BuildJob(s, args.out) for s in specs], workers=args.jobs,
+                                scheduler=args.scheduler, progress=report, label=lambda job: job.spec)
+    except CampaignError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    return max((_build_result(o)[0] for o in outcomes), default=EXIT_OK)
 
 
-def _build_one(spec: str, out: str) -> tuple[int, str]:
+@dataclass(frozen=True)
+class BuildJob:
+    """One spec to build into ``out``: a campaign job."""
+
+    spec: str
+    out: str
+
+
+def _build_result(outcome) -> tuple[int, str]:
+    """A build outcome's exit code and text; a build that crashed counts as a failed build."""
+    if outcome.ok:
+        return outcome.value
+    return EXIT_NO_SOLUTION, f"failed: {outcome.error}: {outcome.message}"
+
+
+def _build_one(job: BuildJob) -> tuple[int, str]:
     """Build one spec and return (exit code, report text); never raises for bad input."""
     from synth.build import build
 
+    spec = job.spec
     try:
-        report = build(spec, out)
+        report = build(spec, job.out)
     except (SpecError, ArtifactError, ExpressionError) as exc:
         return EXIT_BAD_INPUT, f"error: {exc}"
     except SynthesisError as exc:
