@@ -1,0 +1,173 @@
+"""Benchmark: the simulation loop, one run and a 100-run campaign, on the Ch. 2 H∞ design.
+
+(a) Wall seconds per simulated second of ``runtime.sim.run`` on the artifact's stored
+    ``with_disturbance`` case (the UARM, RK4 and control at 1 kHz), median of several runs,
+    against the same loop on a naive plant that evaluates M, C, F, G separately and inverts M
+    (``np.linalg.inv``) at every RK4 stage; both in this process, interleaved.
+(b) Runs per minute of a campaign of short runs of the same case (one noise seed per run)
+    through :func:`synth.campaign.run_campaign` with local worker processes, against the same
+    runs one after the other in this process; the two must give the same indexes.
+
+The artifact is built from ``specs/ch2_hinf.yaml`` into a temporary folder unless one is given.
+
+Usage:  OPENBLAS_NUM_THREADS=1 python benchmarks/bench_sim.py [--artifact PATH]
+        [--repeats R] [--runs N] [--run-duration S] [--workers W]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import datetime
+import functools
+import os
+import platform
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from threadpoolctl import threadpool_info
+
+import runtime
+from runtime.sim import Scenario, run
+from synth.build import build
+from synth.campaign import run_campaign
+from synth.show import stored_cases
+
+ROOT = Path(__file__).resolve().parents[1]
+CASE = "with_disturbance"
+#: Standard deviation of the measurement noise of the campaign's runs (rad, rad/s).
+NOISE_STD = 1e-4
+
+
+def campaign_scenario(base: Scenario, seed: int, duration: float) -> Scenario:
+    """The stored case cut to ``duration`` seconds, with seeded measurement noise."""
+    return dataclasses.replace(base, duration=duration, index_horizon=min(base.index_horizon, duration),
+                               noise_std=NOISE_STD, seed=seed)
+
+
+class NaiveArm:
+    """The arm's forward dynamics from M, C, F, G evaluated separately and M inverted."""
+
+    def __init__(self, robot):
+        self.robot = robot
+        self.n = robot.n
+
+    def __getattr__(self, name):
+        return getattr(self.robot, name)
+
+    def forward_dynamics(self, q, qd, tau):
+        r = self.robot
+        bias = r.coriolis_matrix(q, qd) @ qd + r.friction_torque(qd) + r.gravity_torque(q)
+        return np.linalg.inv(r.mass_matrix(q)) @ (tau - bias)
+
+
+@dataclasses.dataclass(frozen=True)
+class Run:
+    """One campaign job: a short run of the stored case with noise seed ``seed``."""
+
+    artifact: str
+    seed: int
+    duration: float
+
+
+@functools.cache
+def stored_case(artifact: str):
+    """The controller, the true plant and the benchmarked scenario of ``artifact`` (per process)."""
+    art = runtime.read_artifact(artifact)
+    plant, cases = stored_cases(art)
+    return runtime.controller_from_artifact(art), plant, dict(cases)[CASE]
+
+
+def simulate(job: Run) -> float:
+    """The L2 index of one campaign run."""
+    controller, plant, base = stored_case(job.artifact)
+    return run(controller, plant, campaign_scenario(base, job.seed, job.duration)).indexes["L2"]
+
+
+@dataclasses.dataclass(frozen=True)
+class LoopTiming:
+    """Median seconds per simulated second, wall and process CPU, with the arm's own and the
+    naive dynamics; ``l2_spread`` is max - min of the L2 index over all timed runs."""
+
+    seconds: float
+    naive_seconds: float
+    cpu_seconds: float
+    naive_cpu_seconds: float
+    l2_spread: float
+
+
+@dataclasses.dataclass(frozen=True)
+class CampaignTiming:
+    """Runs per minute of a campaign and the L2 index of each run, in job order."""
+
+    runs_per_minute: float
+    l2: list
+
+
+def time_loop(artifact: str, repeats: int) -> LoopTiming:
+    """Time the full stored case ``repeats`` times with each plant, interleaved (same load)."""
+    controller, plant, scenario = stored_case(artifact)
+    wall, cpu, l2 = ([], []), ([], []), []
+    for _ in range(repeats):
+        for i, arm in enumerate((plant, NaiveArm(plant))):
+            t0, c0 = time.perf_counter(), time.process_time()
+            l2.append(run(controller, arm, scenario).indexes["L2"])
+            wall[i].append((time.perf_counter() - t0) / scenario.duration)
+            cpu[i].append((time.process_time() - c0) / scenario.duration)
+    return LoopTiming(*map(statistics.median, (*wall, *cpu)), max(l2) - min(l2))
+
+
+def time_campaign(jobs: list[Run], workers: int) -> CampaignTiming:
+    """Run ``jobs`` through the campaign runner; SystemExit if any failed."""
+    t0 = time.perf_counter()
+    outcomes = run_campaign(simulate, jobs, workers=workers)
+    minutes = (time.perf_counter() - t0) / 60.0
+    failed = [f"{o.label}: {o.error}: {o.message}" for o in outcomes if not o.ok]
+    if failed:
+        raise SystemExit("campaign runs failed:\n" + "\n".join(failed))
+    return CampaignTiming(len(jobs) / minutes, [o.value for o in outcomes])
+
+
+def machine() -> str:
+    """CPU, cores, versions, BLAS threads, load and date: the context of the figures."""
+    cpuinfo = Path("/proc/cpuinfo")
+    models = [line.split(":", 1)[1].strip() for line in (cpuinfo.read_text().splitlines() if cpuinfo.exists() else ())
+              if line.startswith("model name")]
+    blas = ", ".join(sorted({f"{p['internal_api']} {p['num_threads']} thread(s)" for p in threadpool_info()
+                             if p["user_api"] == "blas"}))
+    load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
+    return (f"{models[0] if models else platform.processor()}, {os.cpu_count()} cores, Python "
+            f"{platform.python_version()}, numpy {np.__version__}, BLAS {blas or 'none found'}; "
+            f"load average {load}; {datetime.date.today()}")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--artifact", help="a ch2_hinf-like artifact (default: build specs/ch2_hinf.yaml)")
+    ap.add_argument("--repeats", type=int, default=5, help="timed runs of the full case per plant (median)")
+    ap.add_argument("--runs", type=int, default=100, help="campaign runs")
+    ap.add_argument("--run-duration", type=float, default=0.5, help="simulated seconds per campaign run")
+    ap.add_argument("--workers", type=int, default=2, help="campaign worker processes")
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        artifact = args.artifact or build(ROOT / "specs" / "ch2_hinf.yaml", tmp).artifact
+        print(machine())
+        loop = time_loop(artifact, args.repeats)
+        print(f"(a) {CASE}, 1 kHz, median of {args.repeats}: {loop.seconds:.3f} wall s per simulated s "
+              f"(naive M, C, F, G, inv(M): {loop.naive_seconds:.3f}; ratio {loop.naive_seconds / loop.seconds:.2f}); "
+              f"CPU {loop.cpu_seconds:.3f} s (naive {loop.naive_cpu_seconds:.3f}; ratio "
+              f"{loop.naive_cpu_seconds / loop.cpu_seconds:.2f}); L2 spread {loop.l2_spread:.1e}")
+        jobs = [Run(artifact, seed, args.run_duration) for seed in range(args.runs)]
+        serial = time_campaign(jobs, workers=1)
+        pooled = time_campaign(jobs, workers=args.workers)
+        same = "identical" if serial.l2 == pooled.l2 else "DIFFERENT"
+        print(f"(b) {args.runs} runs of {args.run_duration:g} s: {pooled.runs_per_minute:.1f} runs/min with "
+              f"{args.workers} workers, {serial.runs_per_minute:.1f} runs/min in-process; ratio "
+              f"{pooled.runs_per_minute / serial.runs_per_minute:.2f}; L2 indexes {same}")
+
+
+if __name__ == "__main__":
+    main()
