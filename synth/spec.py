@@ -233,31 +233,129 @@ class Section:
         value = self.raw(key, default)
         if value is default and default is not _MISSING:
             return value
+        return self._matrix_value(value, (key,), shape, "")
+
+    def matrices(self, key: str, count: int | None = None,
+                 shape: tuple[int | None, int | None] = (None, None), default: Any = _MISSING) -> np.ndarray:
+        """A stack of matrices, one per Markov state (Sect. 6.2): an (N, r, c) float array.
+
+        The value is a list of N matrices, each in the shorthand of :meth:`matrix`; all have
+        the same shape.  A scalar entry takes its square size from ``shape`` or, failing
+        that, from the stack's other entries.  ``count`` enforces N.  Errors name the
+        offending entry (``A[2]``) and its line.
+        """
+        value = self.raw(key, default)
+        if value is default and default is not _MISSING:
+            return value
+        expected = (f"a list of {count or 'N'} matrices (one per Markov state), each a scalar "
+                    "(times identity), a list (diagonal) or a list of rows")
+        if not isinstance(value, list) or not value:
+            raise self.error(f"expected a list of matrices, got {_describe(value)}", key, expected)
+        if count is not None and len(value) != count:
+            raise self.error(f"expected {count} matrices, got {len(value)}", key, expected)
+        stack: list = [None] * len(value)
+        for i, item in enumerate(value):    # the first full or diagonal entry fixes the shape
+            if not _is_number(item):
+                stack[i] = self._matrix_value(item, (key, i), shape, f"{key}[{i}]: ")
+                shape = stack[i].shape
+        for i, item in enumerate(value):
+            if stack[i] is None:
+                stack[i] = self._matrix_value(item, (key, i), shape, f"{key}[{i}]: ")
+        return np.stack(stack)
+
+    def stochastic_matrix(self, key: str, size: int | None = None, tol: float = 1e-9,
+                          default: Any = _MISSING) -> np.ndarray:
+        """A transition probability matrix P (Sect. 6.2): square, p_ij in [0, 1], rows summing to 1.
+
+        Given in the shorthand of :meth:`matrix`; a row whose sum is off 1 by more than ``tol``
+        is refused naming the row (0-based, as in the key path), a negative entry naming row
+        and column.
+        """
+        value = self.raw(key, default)
+        if value is default and default is not _MISSING:
+            return value
+        expected = f"a {size or 'N'}x{size or 'N'} matrix with entries in [0, 1] and rows summing to 1"
+        mat = self._square_matrix(value, key, size, expected)
+        for bad, what in ((mat < 0, "is negative"), (mat > 1, "exceeds 1")):
+            for i, j in zip(*np.nonzero(bad)):
+                raise self.spec.error(f"{key}[{i}][{j}] = {mat[i, j]:g} {what}", self.path + (key, int(i), int(j)),
+                                      expected)
+        for i, total in enumerate(mat.sum(axis=1)):
+            if abs(total - 1.0) > tol:
+                raise self.spec.error(f"{key} row {i} sums to {total:.12g}", self.path + (key, i), expected)
+        return mat
+
+    def rate_matrix(self, key: str, size: int | None = None, tol: float = 1e-9,
+                    default: Any = _MISSING) -> np.ndarray:
+        """A transition rate matrix Λ (Sect. 6.5): λ_ij >= 0 for i != j and every row summing to 0.
+
+        A row passes when |Σ_j λ_ij| <= ``tol`` · Σ_j |λ_ij| (relative to the row's magnitude,
+        so an absorbing state's zero row passes).  Errors name the row (0-based, as in the
+        key path), a negative off-diagonal rate its row and column.
+        """
+        value = self.raw(key, default)
+        if value is default and default is not _MISSING:
+            return value
+        expected = f"a {size or 'N'}x{size or 'N'} matrix with off-diagonal rates >= 0 and rows summing to 0"
+        mat = self._square_matrix(value, key, size, expected)
+        off = mat - np.diag(np.diag(mat))
+        for i, j in zip(*np.nonzero(off < 0)):
+            raise self.spec.error(f"{key}[{i}][{j}] = {mat[i, j]:g} is a negative off-diagonal rate",
+                                  self.path + (key, int(i), int(j)), expected)
+        for i, row in enumerate(mat):
+            if abs(row.sum()) > tol * np.abs(row).sum():
+                raise self.spec.error(f"{key} row {i} sums to {row.sum():.12g}, not 0", self.path + (key, i),
+                                      expected)
+        return mat
+
+    def sections(self, key: str, *, min_count: int = 0, optional: bool = False) -> list["Section"]:
+        """The list of mappings under ``key``, each a :class:`Section` whose path is (key, i).
+
+        Errors inside an item therefore name it (``cases.1.faults.0.time``) and its line.  An
+        absent optional list reads as empty.
+        """
+        value = self.raw(key, [] if optional else _MISSING)
+        expected = f"a list of {'at least ' + str(min_count) + ' ' if min_count else ''}mappings"
+        if not isinstance(value, list):
+            raise self.error(f"expected a list of mappings, got {_describe(value)}", key, expected)
+        if len(value) < min_count:
+            raise self.error(f"expected at least {min_count} entries, got {len(value)}", key, expected)
+        return [Section(self.spec, self.path + (key, i), item) for i, item in enumerate(value)]
+
+    # -- helpers -----------------------------------------------------------------------
+    def _matrix_value(self, value, where: tuple, shape, label: str) -> np.ndarray:
+        """The matrix shorthand of ``value`` found at ``where``; ``label`` prefixes messages."""
         rows, cols = shape
         expected = (f"a {rows or 'r'}x{cols or 'c'} matrix: a scalar (times identity), "
                     "a list (diagonal) or a list of rows")
+        at = self.path + where
         if _is_number(value):
             size = rows if rows is not None else cols
             if size is None or (rows is not None and cols is not None and rows != cols):
-                raise self.error("a scalar needs a known square size here", key, expected)
-            return self._check_number(value, key, None, None, False, "") * np.eye(size)
+                raise self.spec.error(f"{label}a scalar needs a known square size here", at, expected)
+            return self._check_number(value, where, None, None, False, "") * np.eye(size)
         if not isinstance(value, list) or not value:
-            raise self.error(f"expected a matrix, got {_describe(value)}", key, expected)
+            raise self.spec.error(f"{label}expected a matrix, got {_describe(value)}", at, expected)
         if all(_is_number(v) for v in value):
-            mat = np.diag([self._check_number(v, (key, i), None, None, False, "") for i, v in enumerate(value)])
+            mat = np.diag([self._check_number(v, where + (i,), None, None, False, "") for i, v in enumerate(value)])
         elif all(isinstance(r, list) for r in value):
             width = len(value[0])
             if width == 0 or any(len(r) != width for r in value):
-                raise self.error("rows have different lengths", key, expected)
-            mat = np.array([[self._check_number(v, (key, i, j), None, None, False, "")
+                raise self.spec.error(f"{label}rows have different lengths", at, expected)
+            mat = np.array([[self._check_number(v, where + (i, j), None, None, False, "")
                              for j, v in enumerate(r)] for i, r in enumerate(value)])
         else:
-            raise self.error("mixes numbers and rows", key, expected)
+            raise self.spec.error(f"{label}mixes numbers and rows", at, expected)
         if (rows is not None and mat.shape[0] != rows) or (cols is not None and mat.shape[1] != cols):
-            raise self.error(f"has shape {mat.shape[0]}x{mat.shape[1]}", key, expected)
+            raise self.spec.error(f"{label}has shape {_shape_text(mat)}", at, expected)
         return mat
 
-    # -- helpers -----------------------------------------------------------------------
+    def _square_matrix(self, value, key: str, size: int | None, expected: str) -> np.ndarray:
+        mat = self._matrix_value(value, (key,), (size, size), "")
+        if mat.shape[0] != mat.shape[1]:
+            raise self.error(f"is {_shape_text(mat)}, not square", key, expected)
+        return mat
+
     def _check_number(self, value, key, min, max, strict_min, unit) -> float:
         where = key if isinstance(key, tuple) else (key,)
         unit_text = f" in {unit}" if unit else ""
@@ -291,6 +389,10 @@ def _describe(value: Any) -> str:
     name = {"int": "integer", "float": "number", "list": "list", "dict": "mapping"}.get(type(value).__name__,
                                                                                    type(value).__name__)
     return f"a {name}"
+
+
+def _shape_text(mat: np.ndarray) -> str:
+    return f"{mat.shape[0]}x{mat.shape[1]}"
 
 
 def _range_text(min, max, strict_min) -> str:

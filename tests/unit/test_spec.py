@@ -10,6 +10,7 @@ from __future__ import annotations
 import copy
 import math
 import random
+import re
 
 import numpy as np
 import pytest
@@ -102,6 +103,171 @@ def test_matrix_entry_error_names_row_and_column():
         spec(text).root.section("plant").matrix("A", (2, 2))
     assert info.value.path == "plant.A.1.1"
     assert info.value.line == 5
+
+
+# -- stacks of matrices (one per Markov state) -------------------------------------------
+
+STACK = """\
+kind: mjls_h2
+plant:
+  A:
+    - [[1, 2], [3, 4]]
+    - [5, 6]
+    - 7
+"""
+
+
+def test_matrices_stack_each_entry_in_the_shorthand():
+    got = spec(STACK).root.section("plant").matrices("A", count=3)
+    assert got.shape == (3, 2, 2) and got.dtype == np.float64
+    np.testing.assert_array_equal(got, [[[1, 2], [3, 4]], [[5, 0], [0, 6]], [[7, 0], [0, 7]]])
+    np.testing.assert_array_equal(spec("B: [2, 3]\n").root.matrices("B", shape=(1, 1)), [[[2.0]], [[3.0]]])
+    np.testing.assert_array_equal(spec("B: [[[1, 0]], [[0, 1]]]\n").root.matrices("B", 2, (1, 2)),
+                                  [[[1, 0]], [[0, 1]]])
+    assert spec("x: 1\n").root.matrices("B", default=None) is None
+
+
+def test_matrices_a_scalar_before_the_entry_that_fixes_the_size():
+    got = spec("A: [0, [[1, 2], [3, 4]]]\n").root.matrices("A")
+    np.testing.assert_array_equal(got, [[[0, 0], [0, 0]], [[1, 2], [3, 4]]])
+
+
+@pytest.mark.parametrize("text, count, shape, line, path, match", [
+    (STACK, 2, (None, None), 4, "plant.A", "expected 2 matrices, got 3"),
+    (STACK, 4, (None, None), 4, "plant.A", "expected 4 matrices, got 3"),
+    (STACK.replace("[5, 6]", "[5, 6, 8]"), None, (None, None), 5, "plant.A.1", "A[1]: has shape 3x3"),
+    (STACK.replace("- 7", "- [[7, 8]]"), None, (None, None), 6, "plant.A.2", "A[2]: has shape 1x2"),
+    (STACK, None, (3, 3), 4, "plant.A.0", "A[0]: has shape 2x2"),
+    (STACK.replace("- 7", "- seven"), None, (None, None), 6, "plant.A.2", "A[2]: expected a matrix"),
+    (STACK.replace("- 7", "- [[1, 2], [3]]"), None, (None, None), 6, "plant.A.2", "A[2]: rows have different"),
+    (STACK.replace("[5, 6]", "[5, .nan]"), None, (None, None), 5, "plant.A.1.1", "not a finite number"),
+    (STACK.replace("[3, 4]", "[3, -.inf]"), None, (None, None), 4, "plant.A.0.1.1", "not a finite number"),
+    (STACK.replace("[5, 6]", "[5, 1e400]"), None, (None, None), 5, "plant.A.1.1", "not a finite number"),
+    ("plant:\n  A: [1, 2]\n", None, (None, None), 2, "plant.A.0", "A[0]: a scalar needs a known square size"),
+    ("plant:\n  A: []\n", None, (None, None), 2, "plant.A", "expected a list of matrices"),
+    ("plant:\n  A: 3\n", None, (2, 2), 2, "plant.A", "expected a list of matrices"),
+])
+def test_matrices_errors(text, count, shape, line, path, match):
+    with pytest.raises(SpecError, match=re.escape(match)) as info:
+        spec(text).root.section("plant").matrices("A", count, shape)
+    err = info.value
+    assert (err.file, err.line, err.path) == (FILE, line, path)
+    assert err.expected
+
+
+# -- transition probability and rate matrices --------------------------------------------
+
+def test_stochastic_matrix():
+    P = spec("P:\n  - [0.9, 0.1, 0]\n  - [0.25, 0.5, 0.25]\n  - [0, 0, 1]\n").root.stochastic_matrix("P", 3)
+    np.testing.assert_array_equal(P, [[0.9, 0.1, 0], [0.25, 0.5, 0.25], [0, 0, 1]])
+    np.testing.assert_array_equal(spec("P: 1\n").root.stochastic_matrix("P", 1), [[1.0]])
+    np.testing.assert_array_equal(spec("P: [1, 1]\n").root.stochastic_matrix("P"), np.eye(2))
+    # rows off 1 by rounding only (1/3 written to 16 digits) pass the default tol
+    third = "0.3333333333333333"
+    spec(f"P: [[{third}, {third}, {third}], [0, 1, 0], [1, 0, 0]]\n").root.stochastic_matrix("P")
+    spec("P: [[0.5, 0.49], [0, 1]]\n").root.stochastic_matrix("P", tol=0.02)
+
+
+@pytest.mark.parametrize("text, size, line, path, match", [
+    ("P:\n  - [0.9, 0.1]\n  - [0.03, 0.94]\n", None, 3, "P.1", "P row 1 sums to 0.97"),
+    ("P:\n  - [0.9, 0.2]\n  - [0.5, 0.5]\n", 2, 2, "P.0", "P row 0 sums to 1.1"),
+    ("P:\n  - [1.1, -0.1]\n  - [0.5, 0.5]\n", None, 2, "P.0.1", "P[0][1] = -0.1 is negative"),
+    ("P:\n  - [0.5, 0.5]\n  - [-0.5, 1.5]\n", None, 3, "P.1.0", "P[1][0] = -0.5 is negative"),
+    ("P: [[0.5, 0.5], [1.5, 0]]\n", None, 1, "P.1.0", "P[1][0] = 1.5 exceeds 1"),
+    ("P: [[0.5, 0.5], [0.5, 0.5]]\n", 3, 1, "P", "has shape 2x2"),
+    ("P: [[0.5, 0.5]]\n", None, 1, "P", "is 1x2, not square"),
+    ("P: [[0.5, .nan], [0.5, 0.5]]\n", None, 1, "P.0.1", "not a finite number"),
+    ("P: [[0.5, 0.5], [0.5, .inf]]\n", None, 1, "P.1.1", "not a finite number"),
+    ("P: 0.5\n", 1, 1, "P.0", "P row 0 sums to 0.5"),
+    ("P: 1\n", None, 1, "P", "known square size"),
+    ("P: [[0.5, half], [0.5, 0.5]]\n", None, 1, "P.0.1", "expected a number"),
+])
+def test_stochastic_matrix_errors(text, size, line, path, match):
+    with pytest.raises(SpecError, match=re.escape(match)) as info:
+        spec(text).root.stochastic_matrix("P", size)
+    err = info.value
+    assert (err.file, err.line, err.path) == (FILE, line, path)
+    assert err.expected
+
+
+def test_rate_matrix():
+    text = "Lambda:\n  - [-3, 1, 2]\n  - [0.5, -0.5, 0]\n  - [0, 0, 0]\n"
+    got = spec(text).root.rate_matrix("Lambda", 3)
+    np.testing.assert_array_equal(got, [[-3, 1, 2], [0.5, -0.5, 0], [0, 0, 0]])
+    np.testing.assert_array_equal(spec("L: 0\n").root.rate_matrix("L", 2), np.zeros((2, 2)))
+    # the tolerance is relative to the row: large rates with a rounding-size residual pass
+    spec("L: [[-3.0e9, 1.0e9, 2.0000000001e9], [1, -1, 0], [0, 0, 0]]\n").root.rate_matrix("L")
+    with pytest.raises(SpecError, match="L row 0 sums to"):
+        spec("L: [[-3.0e-9, 1.0e-9, 2.1e-9], [1, -1, 0], [0, 0, 0]]\n").root.rate_matrix("L")
+
+
+@pytest.mark.parametrize("text, size, line, path, match", [
+    ("L:\n  - [-1, 1]\n  - [2, -1.5]\n", None, 3, "L.1", "L row 1 sums to 0.5, not 0"),
+    ("L:\n  - [-1, 1.001]\n  - [2, -2]\n", None, 2, "L.0", "L row 0 sums to 0.001"),
+    ("L:\n  - [1, -1]\n  - [2, -2]\n", None, 2, "L.0.1", "L[0][1] = -1 is a negative off-diagonal rate"),
+    ("L: [[-1, 1], [1, -1]]\n", 3, 1, "L", "has shape 2x2"),
+    ("L: [[-1, 1]]\n", None, 1, "L", "is 1x2, not square"),
+    ("L: [1, -1]\n", None, 1, "L.0", "L row 0 sums to 1"),
+    ("L: [[-1, 1], [.nan, 0]]\n", None, 1, "L.1.0", "not a finite number"),
+    ("L: [[-1, 1], [-.inf, 0]]\n", None, 1, "L.1.0", "not a finite number"),
+    ("L: {a: 1}\n", None, 1, "L", "expected a matrix"),
+])
+def test_rate_matrix_errors(text, size, line, path, match):
+    with pytest.raises(SpecError, match=re.escape(match)) as info:
+        spec(text).root.rate_matrix("L", size)
+    err = info.value
+    assert (err.file, err.line, err.path) == (FILE, line, path)
+    assert err.expected
+
+
+# -- lists of mappings --------------------------------------------------------------------
+
+CASES = """\
+kind: scenario
+cases:
+  - name: nominal
+  - name: faulty
+    faults:
+      - {joint: 1, time: 2.0}
+      - joint: 2
+        time: soon
+"""
+
+
+def test_sections_are_located_sections():
+    cases = spec(CASES).root.sections("cases", min_count=2)
+    assert [c.path for c in cases] == [("cases", 0), ("cases", 1)]
+    assert [c.string("name") for c in cases] == ["nominal", "faulty"]
+    assert cases[0].sections("faults", optional=True) == []
+    faults = cases[1].sections("faults")
+    assert faults[0].number("time") == 2.0 and faults[0].integer("joint") == 1
+    with pytest.raises(SpecError, match="expected a number") as info:
+        faults[1].number("time")
+    err = info.value
+    assert (err.file, err.line, err.path) == (FILE, 8, "cases.1.faults.1.time")
+    for c in cases:
+        c.finish(also_allowed=("faults",))
+    with pytest.raises(SpecError, match="unknown key 'joint'") as info:
+        faults[1].finish()
+    assert (info.value.line, info.value.path) == (7, "cases.1.faults.1.joint")
+    assert spec("cases: []\n").root.sections("cases") == []
+
+
+@pytest.mark.parametrize("text, min_count, line, path, match", [
+    (CASES, 3, 3, "cases", "expected at least 3 entries, got 2"),
+    ("cases: []\n", 1, 1, "cases", "expected at least 1 entries, got 0"),
+    ("kind: x\n", 0, 1, "cases", "missing required key 'cases'"),
+    ("cases: {name: a}\n", 0, 1, "cases", "expected a list of mappings"),
+    ("cases: 3\n", 0, 1, "cases", "expected a list of mappings"),
+    ("cases:\n  - {name: a}\n  - 3\n", 0, 3, "cases.1", "expected a mapping, got a integer"),
+    ("cases:\n  - {name: a}\n  - [1]\n", 0, 3, "cases.1", "expected a mapping, got a list"),
+])
+def test_sections_errors(text, min_count, line, path, match):
+    with pytest.raises(SpecError, match=re.escape(match)) as info:
+        spec(text).root.sections("cases", min_count=min_count)
+    err = info.value
+    assert err.file == FILE and err.path == path
+    assert err.line == line
 
 
 # -- vectors, numbers, degrees ------------------------------------------------------------
