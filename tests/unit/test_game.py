@@ -75,8 +75,16 @@ def test_hinf_design_solves_313_for_general_weights():
     E = residual_blocks(design.T11, design.T12, design.K, weight_q(Q1, Q2, Q12), R, 3.0)
     assert np.abs(E).max() < 1e-13
     assert design.residual_313 < 1e-14
-    assert design.residual_313 == pytest.approx(
-        algebraic_residual(design.T0, design.K, R, 3.0, design.Q))
+    # the figure reported is the documented relative residual: off the solution (K + 0.01 I)
+    # it equals ‖E‖_F over the sum of the terms' norms, E assembled block by block
+    K_off = design.K + 0.01 * np.eye(3)
+    E = residual_blocks(design.T11, design.T12, K_off, design.Q, R, 3.0)
+    X = sla.inv(R) - np.eye(3) / 9.0
+    quad = np.block([[design.T11.T @ X @ design.T11, design.T11.T @ X @ design.T12],
+                     [design.T12.T @ X @ design.T11, design.T12.T @ X @ design.T12]])
+    scale = np.sqrt(2) * np.linalg.norm(K_off) + np.linalg.norm(quad) + np.linalg.norm(design.Q)
+    assert algebraic_residual(design.T0, K_off, R, 3.0, design.Q) == pytest.approx(
+        np.linalg.norm(E) / scale, rel=1e-10)
 
 
 def test_min_gamma_is_the_boundary_of_r_below_gamma2():

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import scipy.integrate
 from kind_spec_helpers import (built, extremes_survive, read, rewritten, round_trip, set_attr,
                                set_item, with_changes)
 
@@ -274,6 +275,12 @@ def independent_w(problem, solution, plant, case) -> np.ndarray:
     return np.array(out)
 
 
+def simpson_until(t, f, t_r):
+    """∫_0^t_r f dt by Simpson's rule: another quadrature than the indexes' trapezoidal one."""
+    keep = t <= t_r + 1e-12
+    return float(scipy.integrate.simpson(f[keep], x=t[keep]))
+
+
 class _Case:
     def __init__(self, group):
         self.t, self.q, self.qd = group.items["t"], group.items["q"], group.items["qd"]
@@ -299,9 +306,12 @@ def test_simulated_j1_is_nonpositive_and_matches_eq_36(base, tmp_path):
         x = np.hstack([case.q - case.q_ref, case.qd - case.qd_ref])
         u = -(np.linalg.inv(solution.R) @ solution.T0[3:] @ x.T).T
         w = independent_w(problem, solution, plant, case)
-        J1 = quadratic_cost(case.t, x, u, Q_hinf, solution.R, 2.0) - solution.gamma**2 * signal_energy(case.t, w, 2.0)
-        assert case.attrs["J1"] == pytest.approx(J1, rel=1e-6)
-        assert case.attrs["J2"] == pytest.approx(quadratic_cost(case.t, x, u, Q_h2, solution.R, 2.0), rel=1e-12)
+        uRu = np.einsum("ti,ij,tj->t", u, solution.R, u)
+        J1 = simpson_until(case.t, np.einsum("ti,ij,tj->t", x, Q_hinf, x) + uRu
+                           - solution.gamma**2 * np.sum(w**2, axis=1), 2.0)
+        J2 = simpson_until(case.t, np.einsum("ti,ij,tj->t", x, Q_h2, x) + uRu, 2.0)
+        assert case.attrs["J1"] == pytest.approx(J1, rel=1e-5)
+        assert case.attrs["J2"] == pytest.approx(J2, rel=1e-5)
         assert case.attrs["J1"] < 0 < case.attrs["J2"]
 
 

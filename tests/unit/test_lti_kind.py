@@ -2,12 +2,15 @@
 
 import numpy as np
 import pytest
+import scipy.linalg as sla
 
 import runtime
 from runtime.laws.base import Measurement
 from runtime.robots import PlanarArm
 from synth.build import build
 from synth.cli import main
+from synth.lti import StateSpace, lft
+from synth.plant import Plant
 from synth.robot_spec import preset_parameters
 
 EXPLICIT = """\
@@ -29,12 +32,21 @@ def _write(tmp_path, kind, name):
     return path
 
 
-def test_h2_limit_matches_direct_h2_on_a_plant_with_finite_h2_norm(tmp_path):
+def test_h2_limit_matches_slicot_h2_optimum_on_a_plant_with_finite_h2_norm(tmp_path):
+    """The certified H2 norm is the optimum SLICOT's SB10HD (python-control h2syn) reaches,
+    its closed loop's norm taken from the controllability Gramian, ‖T‖₂² = tr(C W Cᵀ)."""
+    control = pytest.importorskip("control")
+    pytest.importorskip("slycot")
     report = build(_write(tmp_path, "h2", "explicit_h2"), tmp_path / "out")
     assert report.passed
-    cert = runtime.read_artifact(report.artifact).root.get("certificate").attrs
+    art = runtime.read_artifact(report.artifact)
+    cert = art.root.get("certificate").attrs
     assert bool(cert["check_h2_limit_matches_direct"])
-    assert np.isfinite(cert["h2_norm"]) and np.isclose(cert["h2_norm"], cert["h2_norm_direct"], rtol=1e-6)
+    P = art.root.get("problem/P")
+    K = control.h2syn(control.ss(*(P.items[m] for m in "ABCD")), 1, 1)
+    cl = lft(Plant(*(P.items[m] for m in "ABCD"), nmeas=1, ncon=1), StateSpace(K.A, K.B, K.C, K.D))
+    gramian = sla.solve_continuous_lyapunov(cl.A, -cl.B @ cl.B.T)
+    assert float(cert["h2_norm"]) == pytest.approx(np.sqrt(np.trace(cl.C @ gramian @ cl.C.T)), rel=1e-6)
 
 
 def test_hinf_explicit_plant_against_python_control(tmp_path):

@@ -4,6 +4,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+import scipy.linalg as sla
 
 from synth.errors import (GammaRangeError, ImaginaryAxisZeroError, NotDetectableError,
                           NotStabilizableError, RankDeficientError, SynthesisError)
@@ -140,7 +141,8 @@ def test_h2syn_agrees_with_the_gamma_limit(seed, kw):
     assert limit.X == pytest.approx(direct.X, rel=1e-7, abs=1e-9 * np.abs(direct.X).max())
     cl = lft(P, direct.K)
     assert is_stable(cl.A)
-    assert h2_norm(cl.A, cl.B, cl.C, np.zeros_like(cl.D)) == pytest.approx(direct.h2_norm, rel=1e-10)
+    gramian = sla.solve_continuous_lyapunov(cl.A, -cl.B @ cl.B.T)      # ‖T‖₂² = tr(C W Cᵀ)
+    assert np.sqrt(np.trace(cl.C @ gramian @ cl.C.T)) == pytest.approx(direct.h2_norm, rel=1e-8)
 
 
 def test_h2syn_refuses_the_chapter2_plant_but_the_gamma_limit_designs_it():
