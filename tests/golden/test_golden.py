@@ -1,37 +1,58 @@
 """Rebuild every spec in specs/ and compare with the golden artifact in artifacts/.
 
-Solutions need not be bit-identical across BLAS builds, so the comparison is on what a user
-relies on, with the kind's tolerance: verdict and every check, every certificate figure,
-the solution's scalar attributes (γ), the controller's frequency response, and the
-simulation indexes.  Raw matrices are not compared (state-space realizations and LMI
-solutions are not unique).
+The comparison is :func:`compare.compare_artifacts`: verdict and checks exactly, then every
+scalar figure of /certificate and /solution, the controller's frequency response (LTI
+kinds) and the simulation indexes, each within the kind's tolerance below.
+
+Where the tolerances come from (scratch builds into /tmp, not committed): the builds are
+deterministic on one machine, so a tolerance must absorb what another BLAS or solver path does
+to the same spec.  Largest relative movement of any figure against the golden:
+
+* ``OPENBLAS_NUM_THREADS=1`` and ``=2``: 0 (bit-identical; threads=2 measured on ch2_*, ch3_game_*
+  and ch3_lpv_of, threads=1 on all 11 specs);
+* ``OPENBLAS_CORETYPE=Haswell`` (AVX2 kernels instead of the default SkylakeX ones, another
+  summation order), ch2_hinf: figures 2.7e-15, indexes 5.8e-15, K(jω) 7.4e-14;
+* ``synthesis.solver: clarabel`` instead of the structured IPM, ch3_lpv_of: γ figures
+  (gamma, gamma_opt, gamma_certified) 6.3e-7; other certificate figures 8.9e-5 (max_lmi_eig;
+  max_cond_X 1.9e-5, min_X_eig 1.9e-5, max_gain_norm 1.2e-5); indexes 1.1e-6 (E_tau).
+
+Each tolerance is 10 × the measured movement rounded up to a power of ten, and never
+below FLOOR (1e-9: the LTI, game and adaptive kinds move by rounding only, 1e-15, and a
+difference below 1e-9 relative is no regression a user sees).  All stay below what a real
+regression does: a γ off by 1e-3, an L2 index off by 1 %, a flipped check
+(tests/golden/test_compare.py shows each is reported).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import pytest
+from compare import Tolerance, compare_artifacts
 
-from runtime.artifact import Group, read_artifact
+from runtime.artifact import read_artifact
 from synth.build import build
-from synth.kinds import KINDS
-from synth.lti import StateSpace
 
 ROOT = Path(__file__).resolve().parents[2]
 SPECS = sorted((ROOT / "specs").glob("*.yaml"))
+FLOOR = 1e-9
 
+# Residuals of equations the design solves in closed form: rounding noise around 1e-16, so
+# compared absolutely; the certificate's own check refuses anything above its threshold.
+ROUNDING = {"residual_3_13": 1e-12, "residual_3_21": 1e-12, "residual_3_22": 1e-12,
+            "residual_3_26": 1e-12}
+LPV_GAMMAS = {k: 1e-5 for k in ("gamma", "gamma_opt", "gamma_certified", "gamma_frozen_bound")}
 
-def _close(a, b, rtol) -> bool:
-    a, b = float(a), float(b)
-    if np.isinf(a) or np.isinf(b) or np.isnan(a) or np.isnan(b):
-        return (np.isinf(a) and np.isinf(b)) or (np.isnan(a) and np.isnan(b))
-    return abs(a - b) <= rtol * max(abs(a), abs(b)) + 1e-12
-
-
-def _scalar_attrs(group: Group) -> dict:
-    return {k: v for k, v in group.attrs.items() if np.ndim(v) == 0 and not isinstance(v, str)}
+TOLERANCES = {
+    "hinf": Tolerance(figures=FLOOR, indexes=FLOOR, response=FLOOR),
+    "h2": Tolerance(figures=FLOOR, indexes=FLOOR, response=FLOOR),
+    "game_hinf": Tolerance(figures=FLOOR, indexes=FLOOR, absolute=ROUNDING),
+    "game_mixed": Tolerance(figures=FLOOR, indexes=FLOOR, absolute=ROUNDING),
+    "adaptive_hinf": Tolerance(figures=FLOOR, indexes=FLOOR, absolute=ROUNDING),
+    "neural_hinf": Tolerance(figures=FLOOR, indexes=FLOOR, absolute=ROUNDING),
+    "lpv_sf": Tolerance(figures=1e-3, indexes=1e-4, relative=LPV_GAMMAS),
+    "lpv_of": Tolerance(figures=1e-3, indexes=1e-4, relative=LPV_GAMMAS),
+}
 
 
 @pytest.mark.parametrize("spec", SPECS, ids=[s.stem for s in SPECS])
@@ -39,27 +60,4 @@ def test_rebuild_matches_golden(spec, tmp_path):
     report = build(spec, tmp_path)
     new = read_artifact(report.artifact, allow_unverified=True)
     golden = read_artifact(ROOT / "artifacts" / Path(report.artifact).name, allow_unverified=True)
-    rtol = KINDS[new.kind].golden_rtol
-    assert new.kind == golden.kind and new.verified == golden.verified
-
-    for path in ("certificate", "solution"):
-        got, want = _scalar_attrs(new.root.get(path)), _scalar_attrs(golden.root.get(path))
-        assert set(got) == set(want), path
-        for key, value in want.items():
-            if np.asarray(value).dtype.kind == "b":
-                assert bool(got[key]) == bool(value), f"{path}.{key}"
-            else:
-                assert _close(got[key], value, rtol), f"{path}.{key}: {got[key]} vs golden {value}"
-
-    if golden.root.has("solution/K/A"):             # an LTI controller (game kinds' K is a matrix)
-        omega = np.logspace(-3, 5, 17)
-        k_new, k_old = (StateSpace(*(a.array(f"solution/K/{m}") for m in "ABCD")) for a in (new, golden))
-        for w in omega:
-            assert np.allclose(k_new.evaluate(1j * w), k_old.evaluate(1j * w), rtol=1e3 * rtol, atol=1e-9)
-
-    if golden.root.has("simulation"):
-        for name, case in golden.root.get("simulation").items.items():
-            if isinstance(case, Group) and "L2" in case.attrs:
-                got = _scalar_attrs(new.root.get(f"simulation/{name}"))
-                for key, value in _scalar_attrs(case).items():     # L2, E_tau, and J1, J2 where given
-                    assert _close(got[key], value, 1e3 * rtol), f"{name}.{key}"
+    assert compare_artifacts(new, golden, TOLERANCES[golden.kind]) == []
