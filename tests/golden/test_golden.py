@@ -11,14 +11,16 @@ to the same spec.  Largest relative movement of any figure against the golden:
 * ``OPENBLAS_NUM_THREADS=1`` and ``=2``: 0 (bit-identical; threads=2 measured on ch2_*, ch3_game_*
   and ch3_lpv_of, threads=1 on all 11 specs);
 * ``OPENBLAS_CORETYPE=Haswell`` (AVX2 kernels instead of the default SkylakeX ones, another
-  summation order), ch2_hinf: figures 2.7e-15, indexes 5.8e-15, K(jω) 7.4e-14;
+  summation order), on ch2_hinf, ch2_h2, ch3_game_mixed, ch4_neural: figures 3.0e-11
+  (ch2_h2 grid_peak; hinf_norm and gamma 1.8e-11; ch2_hinf 2.7e-15), indexes 3.5e-13
+  (ch4_neural L2 of 3.4e-5; others below 1e-14), K(jω) 7.4e-14;
 * ``synthesis.solver: clarabel`` instead of the structured IPM, ch3_lpv_of: γ figures
   (gamma, gamma_opt, gamma_certified) 6.3e-7; other certificate figures 8.9e-5 (max_lmi_eig;
   max_cond_X 1.9e-5, min_X_eig 1.9e-5, max_gain_norm 1.2e-5); indexes 1.1e-6 (E_tau).
 
 Each tolerance is 10 × the measured movement rounded up to a power of ten, and never
-below FLOOR (1e-9: the LTI, game and adaptive kinds move by rounding only, 1e-15, and a
-difference below 1e-9 relative is no regression a user sees).  All stay below what a real
+below FLOOR (1e-9: the LTI, game and adaptive kinds move by at most 3e-11, 10 × that is
+3e-10, and a difference below 1e-9 relative is no regression a user sees).  All stay below what a real
 regression does: a γ off by 1e-3, an L2 index off by 1 %, a flipped check
 (tests/golden/test_compare.py shows each is reported).
 """
