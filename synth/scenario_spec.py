@@ -110,8 +110,8 @@ def _read_case(case: Section | None, shared: Section, n: int, dt: float) -> Scen
             reference, duration, dt, disturbance, horizon,
             source("noise_std").number("noise_std", 0.0, min=0.0, unit="rad"),
             source("seed").integer("seed", 0, min=0),
-            tuple(_read_fault(item, n) for item in _items(source("faults"), "faults")),
-            tuple(_read_brake(item, n) for item in _items(source("brakes"), "brakes")),
+            tuple(_read_fault(item, n) for item in source("faults").sections("faults", optional=True)),
+            tuple(_read_brake(item, n) for item in source("brakes").sections("brakes", optional=True)),
             _read_modes(source("modes").section("modes"), n) if source("modes").has("modes") else None,
             delay, config,
             tuple(j - 1 for j in _joint_numbers(source("initial_locked"), "initial_locked", n)),
@@ -121,15 +121,6 @@ def _read_case(case: Section | None, shared: Section, n: int, dt: float) -> Scen
     if case is not None:
         case.finish()
     return scenario
-
-
-def _items(section: Section, key: str) -> list[Section]:
-    """The list of mappings under ``key`` as sections (empty if absent)."""
-    value = section.raw(key, [])
-    if not isinstance(value, list):
-        raise section.error(f"expected a list, got {type(value).__name__}", key, "a list of mappings")
-    listed = Section(section.spec, section.path, {key: dict(enumerate(value))})
-    return [listed.section(key).section(i) for i in range(len(value))]
 
 
 def _joint_numbers(section: Section, key: str, n: int) -> list[int]:
@@ -146,9 +137,7 @@ def _read_reference(section: Section, n: int):
     velocities qd (deg/s, default 0)."""
     q0 = section.vector("q0", n, degrees=True, unit="deg")
     if section.has("via"):
-        points = _items(section, "via")
-        if not points:
-            raise section.error("lists no via point", "via", "a list of {t, q}")
+        points = section.sections("via", min_count=1)
         times, positions, velocities = [0.0], [q0], [np.zeros(n)]
         for point in points:
             times.append(point.number("t", min=0.0, strict_min=True, unit="s"))
@@ -195,7 +184,7 @@ def _read_brake(section: Section, n: int) -> BrakeCommand:
 
 def _read_modes(section: Section, n: int) -> MarkovModes:
     """``{P, period, initial, seed, configurations}``: modes numbered from 1 in specs."""
-    P = section.matrix("P")
+    P = section.stochastic_matrix("P")
     count = P.shape[0]
     configs = section.raw("configurations", None)
     if configs is not None and (not isinstance(configs, list) or not all(isinstance(c, str) for c in configs)):
