@@ -48,8 +48,8 @@ import yaml
 
 from synth.lpv import LPVProblem, rate_vertices
 from synth.methods.lpv import LPVDesignProblem, read_problem
-from synth.solvers.lmi import (STAGE1_OPTIONS, cvx_problem, lmi_groups, lpv_state_feedback,
-                               sf_lmis, unit)
+from synth.solvers.lmi_core import STAGE1_OPTIONS, cvx_problem, lmi_groups, unit
+from synth.solvers.lpv_sf import lpv_state_feedback, sf_lmis
 from synth.spec import parse_spec
 
 SPEC = Path(__file__).resolve().parent.parent / "specs" / "ch3_lpv_sf.yaml"

@@ -5,7 +5,8 @@ output-feedback controller (3.35) rebuilt from X(ρ), Y(ρ), Ẏ by (3.39)–(3.
 many points (:func:`of_controller_at`), or at one point with everything that does not depend
 on ρ, ρ̇ computed once (:func:`of_constant_terms`, :func:`of_controller_point`).  They live
 in ``runtime`` because the online laws (``runtime.laws.lpv``) evaluate exactly what the
-design certified; ``synth.solvers.lmi`` and ``synth.solvers.lmi_of`` import them from here.
+design certified; ``synth.solvers.lpv_sf``, ``synth.solvers.lpv_of`` and the certificates of
+``synth.verify.lpv`` import them from here.
 """
 
 from __future__ import annotations

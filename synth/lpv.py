@@ -167,6 +167,11 @@ class LPVProblem:
         return check_basis(*fn(points), points.shape[0], self.m, f"basis_{which}")
 
 
+def active_parameters(dphi: np.ndarray) -> np.ndarray:
+    """Parameters some basis function depends on somewhere: ``dphi`` (P, M, m) -> (m,) bool."""
+    return np.any(dphi != 0, axis=(0, 1))
+
+
 def rate_vertices(rate_bounds: np.ndarray, active: np.ndarray) -> np.ndarray:
     """The 2^k vertices of the rate box over the ``active`` parameters, Eq. (3.31).
 
@@ -248,7 +253,8 @@ def refined_grid(grid: np.ndarray, factor: int = 2) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------- results
-# Produced by synth.solvers.lmi (state feedback) and synth.solvers.lmi_of (output feedback).
+# Produced by synth.solvers.lpv_sf (state feedback) and synth.solvers.lpv_of (output
+# feedback); certified by synth.verify.lpv.
 
 @dataclass(frozen=True)
 class LPVCertificate:
@@ -312,7 +318,7 @@ class LPVStateFeedback:
 
     ``X`` holds the coefficients X_i of Eq. (3.32) in the plant's own coordinates;
     ``state_scaling`` is the diagonal T (x = T x̃) the LMIs were solved in, kept so the gain
-    is evaluated in the well-conditioned coordinates (``synth.solvers.lmi.gain_at``).
+    is evaluated in the well-conditioned coordinates (``synth.solvers.lpv_sf.gain_at``).
     ``gamma`` is the design level (after back-off), ``gamma_opt`` the grid infimum of
     stage 1.
     """

@@ -79,7 +79,7 @@ class LPVStateFeedbackLaw:
     X : ndarray, shape (M, n, n)
         Coefficients of Eq. (3.32), plant coordinates.
     state_scaling : ndarray, shape (n,)
-        The design's balancing T (see ``synth.solvers.lmi.sf_gain``).
+        The design's balancing T (see ``runtime.lpv_formulas.sf_gain``).
     dt : float
         Control period (s); the law is static.
     """

@@ -10,9 +10,9 @@ Two problem forms (``docs/specs.md``):
 
 Basis functions φ_i (and ψ_i for Y) are expression strings; their gradients are derived
 symbolically and stored as strings.  The designs are
-:func:`synth.solvers.lmi.lpv_state_feedback` and
-:func:`synth.solvers.lmi_of.lpv_output_feedback`; the certificate re-checks the closed loop
-on a refined grid; the runtime law is ``runtime.laws.lpv``.
+:func:`synth.solvers.lpv_sf.lpv_state_feedback` and
+:func:`synth.solvers.lpv_of.lpv_output_feedback`; the certificate
+(:mod:`synth.verify.lpv`) re-checks the closed loop on a refined grid; the runtime law is ``runtime.laws.lpv``.
 """
 
 from __future__ import annotations
@@ -35,12 +35,13 @@ from synth.methods.game import read_controller_period
 from synth.problems.quasi_lpv import quasi_lpv_problem
 from synth.robot_spec import read_robot
 from synth.scenario_spec import SimulationPlan, read_simulation
-from synth.solvers.lmi import SOLVERS, certify_state_feedback, lpv_state_feedback
-from synth.solvers.lmi_of import (RECONSTRUCTION_SLACK, certify_output_feedback,
-                                  lpv_output_feedback)
+from synth.solvers.lmi_core import SOLVERS
+from synth.solvers.lpv_of import RECONSTRUCTION_SLACK, lpv_output_feedback
+from synth.solvers.lpv_sf import lpv_state_feedback
 from synth.spec import Section, Spec
 from synth.verify import Certificate
 from synth.verify.frozen_bound import frozen_gamma_bound
+from synth.verify.lpv import certify_output_feedback, certify_state_feedback
 
 UNITS = {"deg": np.pi / 180.0, "rad": 1.0, "none": 1.0}
 #: Plant matrices that may be left out of an explicit spec (zero of the implied size).
@@ -63,12 +64,12 @@ class SynthesisOptions:
         ``lpv_of`` only: constant Â_K, B̂_K, Ĉ_K, D_K, the book's variant (Sect. 3.5.3).
     reconstruction_slack : float
         ``lpv_of`` only: the controller is rebuilt at (1 + slack) × the LMIs' level
-        (``synth.solvers.lmi_of``), margin for the LMIs between grid points.
+        (``synth.solvers.lpv_of``), margin for the LMIs between grid points.
     check_factor : int
         The certificate's grid is this many times finer than the solve grid.
     solver : str
         "auto" (structured interior-point method, Clarabel if it does not converge) or
-        "clarabel" (``synth.solvers.lmi.SOLVERS``).
+        "clarabel" (``synth.solvers.lmi_core.SOLVERS``).
     """
 
     backoff: float

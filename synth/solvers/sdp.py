@@ -88,7 +88,7 @@ class IPMResult:
 
 
 def batches_from_rows(groups, eps, fixed: dict[int, float]) -> list[BlockBatch]:
-    """Blocks of the LMIs ``mat(rows @ [1; v]) ⪰ ε I`` (the layout of ``lmi.lmi_groups``)
+    """Blocks of the LMIs ``mat(rows @ [1; v]) ⪰ ε I`` (the layout of ``lmi_core.lmi_groups``)
     in the variables not in ``fixed`` (index -> value), which are substituted."""
     out = []
     for (rows, K, s), e in zip(groups, eps):
@@ -234,7 +234,7 @@ def solve_lmi(batches: list[BlockBatch], c: np.ndarray, *, gap_tol: float = 1e-8
 def minimize(groups, eps, nv: int, cost: np.ndarray, bounds, **tolerances) -> IPMResult:
     """min cost·v s.t. mat(rows_g @ [1; v]) ⪰ ε_g I per group and (index, lo, hi) box bounds.
 
-    The form of ``synth.solvers.lmi.cvx_problem``; variables with lo == hi are substituted
+    The form of ``synth.solvers.lmi_core.cvx_problem``; variables with lo == hi are substituted
     (an equality has no interior for the method to start from).
     """
     fixed = {i: lo for i, lo, hi in bounds if lo is not None and lo == hi}

@@ -30,7 +30,7 @@ import numpy as np
 import pytest
 
 from synth.lpv import LPVProblem, tensor_grid
-from synth.solvers.lmi_of import controller_at, lpv_output_feedback
+from synth.solvers.lpv_of import controller_at, lpv_output_feedback
 
 LPVTOOLS_GAMMA = 0.9250
 

@@ -13,7 +13,7 @@ import scipy.linalg as sla
 import runtime
 from synth.build import build
 from synth.show import describe
-from synth.solvers.lmi_of import lpv_output_feedback
+from synth.solvers.lpv_of import lpv_output_feedback
 from synth.verify.frozen_bound import frozen_gamma_bound
 from tests.unit.kind_spec_helpers import dump, read
 from tests.unit.test_lpv_of import hinfsyn_gamma, lpv_problem

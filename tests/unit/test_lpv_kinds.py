@@ -14,8 +14,8 @@ from runtime.lpv_plant import ExpressionBasis
 from synth.cli import main
 from synth.errors import SpecError
 from synth.methods.lpv import load, solve
-from synth.solvers.lmi import gain_at
-from synth.solvers.lmi_of import controller_at
+from synth.solvers.lpv_sf import gain_at
+from synth.solvers.lpv_of import controller_at
 from tests.unit.kind_spec_helpers import built, dump, read, rewritten, set_item, with_changes
 
 SPECS = Path(__file__).resolve().parents[2] / "specs"

@@ -19,7 +19,8 @@ from scipy.linalg import null_space
 from synth.errors import RankDeficientError
 from synth.lpv import LPVProblem, tensor_grid
 from runtime.lpv_formulas import parrott_dk
-from synth.solvers.lmi_of import certify_output_feedback, controller_at, lpv_output_feedback
+from synth.solvers.lpv_of import controller_at, lpv_output_feedback
+from synth.verify.lpv import certify_output_feedback
 from tests.unit.lpv_toy import lpv_problem as toy_problem
 
 

@@ -13,9 +13,11 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
+from runtime.lpv_formulas import sf_gain
 from synth.errors import InfeasibleError, RankDeficientError
 from synth.lpv import LPVProblem, check_plant, rate_vertices, refined_grid, tensor_grid
-from synth.solvers.lmi import certify_state_feedback, gain_at, lpv_state_feedback, sf_gain
+from synth.solvers.lpv_sf import gain_at, lpv_state_feedback
+from synth.verify.lpv import certify_state_feedback
 from tests.unit.lpv_toy import lpv_problem as toy_problem
 
 

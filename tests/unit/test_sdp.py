@@ -4,7 +4,7 @@ import cvxpy as cp
 import numpy as np
 import pytest
 
-from synth.solvers.lmi import cvx_problem
+from synth.solvers.lmi_core import cvx_problem
 from synth.solvers.sdp import minimize
 
 

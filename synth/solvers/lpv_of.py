@@ -20,6 +20,9 @@ X_cl carries Y X Y and loses all precision when X, Y are large).  Only Ẏ enter
 controller depends on ρ and, through Ẏ = Σ (∇ψ_i · ρ̇) Y_i, on ρ̇.  The book's alternative
 with constant Â_K, B̂_K, Ĉ_K, D_K (Sect. 3.5.3) solves the full linearized closed-loop
 LMI instead of the projected one.
+
+The LMIs are assembled and solved with :mod:`synth.solvers.lmi_core`; the closed-loop
+certificate is :func:`synth.verify.lpv.certify_output_feedback`.
 """
 
 from __future__ import annotations
@@ -31,13 +34,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from runtime.lpv_formulas import (ControllerHat, LPVController, of_controller, of_controller_at,
+from runtime.lpv_formulas import (ControllerHat, LPVController, combine, of_controller_at,
                                   scaled_plant)
 from synth.errors import RankDeficientError
-from synth.lpv import (LPVCertificate, LPVOutputFeedback, LPVProblem, SolveStats,
-                       rate_vertices, refined_grid)
-from synth.solvers.lmi import (LMIStack, balance_states, certificate_summary, combine, from_coords,
-                               lmi_groups, sandwich, solve_two_stage, sym_basis, unit, unit_basis)
+from synth.lpv import LPVOutputFeedback, LPVProblem, SolveStats, active_parameters, rate_vertices
+from synth.solvers.lmi_core import (LMIStack, balance_states, from_coords, lmi_groups, sandwich,
+                                    solve_two_stage, sym_basis, unit, unit_basis)
+from synth.verify.lpv import certify_output_feedback
 
 T = lambda M: np.swapaxes(M, -1, -2)  # noqa: E731
 
@@ -47,9 +50,10 @@ SCALE_ROOM = 1.0
 # solved at: (3.36)–(3.37) only get more negative as γ grows, so the rebuilt closed loop then
 # meets its bounded-real LMI with a margin that rounding in (3.40)–(3.42) cannot eat.
 RECONSTRUCTION_SLACK = 1e-3
+#: How to act on infeasible LMIs, in the terms of an LPV problem.
+ADVICE = ("On this grid: check that every frozen plant is stabilizable and detectable, or try a "
+          "richer basis, smaller rate bounds or a smaller parameter range.")
 
-
-# ----------------------------------------------------------------------------- pointwise math
 
 # ----------------------------------------------------------------------------- scaling
 
@@ -121,7 +125,7 @@ def lpv_output_feedback(problem: LPVProblem, *, backoff: float = 1.15, margin: f
         The controller is rebuilt at (1 + slack) × the level the LMIs were solved at (see
         RECONSTRUCTION_SLACK); a few percent buys margin for the LMIs between grid points.
     backoff, margin, certify, check_grid, solver_options, solver, progress
-        As in :func:`synth.solvers.lmi.lpv_state_feedback`.
+        As in :func:`synth.solvers.lpv_sf.lpv_state_feedback`.
 
     Returns
     -------
@@ -183,7 +187,8 @@ def lpv_output_feedback(problem: LPVProblem, *, backoff: float = 1.15, margin: f
         bounds1=[(lay.it, 0.0, 0.0), (lay.iu, 0.0, 0.0), (lay.ig, 0.0, None)],
         cost2=None if backoff == 1.0 else unit(lay.nv, lay.it, -1.0), bounds2=bounds2,
         stage2_groups=lmi_groups(upper), margin=margin, solver_options=solver_options,
-        what="LPV output feedback (3.36)–(3.38)", solver=solver, progress=progress)
+        what="LPV output feedback (3.36)–(3.38)", solver=solver, progress=progress,
+        advice=ADVICE)
     v1, v = res.v1, res.v
     dd = np.multiply.outer(sc.d, sc.d)[None]
     X = from_coords(v[lay.x], E, Mx) / dd                     # X̃ = TᵀXT, back to plant coords
@@ -239,7 +244,7 @@ def _projected_lmis(p, phi, dphi, psi, dpsi, rates, E, lay, grid):
     M1, M2 = NY[:, :n], NY[:, n:]
     out = []
     # (3.36): N1ᵀ(Ẋ + XA + AᵀX)N1 + N1ᵀXB1N2 + N2ᵀB1ᵀXN1 - γN2ᵀN2, rows z: C1N1 + D11N2.
-    vx = rate_vertices(rates, np.any(dphi != 0, axis=(0, 1)))
+    vx = rate_vertices(rates, active_parameters(dphi))
     wx = np.einsum("gmj,rj->grm", dphi, vx)
     Gx = p["A"] @ N1 + p["B1"] @ N2
     sx = LMIStack((grid.shape[0], vx.shape[0]), (N1.shape[2], p["C1"].shape[1]), lay.nv)
@@ -250,7 +255,7 @@ def _projected_lmis(p, phi, dphi, psi, dpsi, rates, E, lay, grid):
     sx.add(1, 1, -0.5 * np.eye(p["C1"].shape[1])[..., None], lay.g)
     out.append(sx)
     # (3.37): M1ᵀ(-Ẏ + AY + YAᵀ)M1 + M1ᵀYC1ᵀM2 + M2ᵀC1YM1 - γM2ᵀM2, rows w: B1ᵀM1 + D11ᵀM2.
-    vy = rate_vertices(rates, np.any(dpsi != 0, axis=(0, 1)))
+    vy = rate_vertices(rates, active_parameters(dpsi))
     wy = np.einsum("gmj,rj->grm", dpsi, vy)
     H = T(p["A"]) @ M1 + T(p["C1"]) @ M2
     sy = LMIStack((grid.shape[0], vy.shape[0]), (M1.shape[2], p["B1"].shape[2]), lay.nv)
@@ -268,7 +273,7 @@ def _full_lmi(p, phi, dphi, psi, dpsi, rates, E, lay):
     n, nu, ny = lay.n, lay.nu, lay.ny
     nw, nz = p["B1"].shape[2], p["C1"].shape[1]
     G = phi.shape[0]
-    verts = rate_vertices(rates, np.any(dphi != 0, axis=(0, 1)) | np.any(dpsi != 0, axis=(0, 1)))
+    verts = rate_vertices(rates, active_parameters(dphi) | active_parameters(dpsi))
     wx = np.einsum("gmj,rj->grm", dphi, verts)
     wy = np.einsum("gmj,rj->grm", dpsi, verts)
     one = np.ones((G, 1))
@@ -303,29 +308,6 @@ def _full_lmi(p, phi, dphi, psi, dpsi, rates, E, lay):
 
 # ----------------------------------------------------------------------------- evaluation
 
-def _balanced_state(design: LPVOutputFeedback, pts: np.ndarray, rho_dot: np.ndarray):
-    """Balanced plant, X, Y at pts (P, m) and Ẋ, Ẏ at rates rho_dot (P, V, m)."""
-    prob = design.problem
-    sc = _scale(prob.plant_at(pts, output_feedback=True), design.state_scaling,
-                design.input_scaling, design.output_scaling)
-    phi, dphi = prob.basis_at(pts, "x")
-    psi, dpsi = prob.basis_at(pts, "y")
-    dd = np.multiply.outer(design.state_scaling, design.state_scaling)[None]
-    Xc, Yc = design.X * dd, design.Y / dd
-    X, Y = combine(phi, Xc), combine(psi, Yc)
-    Xdot = np.einsum("pmj,pvj,mab->pvab", dphi, rho_dot, Xc)
-    Ydot = np.einsum("pmj,pvj,mab->pvab", dpsi, rho_dot, Yc)
-    return sc.p, X, Y, Xdot, Ydot
-
-
-def _controller_balanced(design, p, X, Y, Ydot):
-    """Controller at (P, V) stacks; plant and X, Y broadcast over the V rate vertices."""
-    V = Ydot.shape[1]
-    ex = lambda a: np.broadcast_to(a[:, None], (a.shape[0], V) + a.shape[1:])  # noqa: E731
-    return of_controller(*(ex(p[k]) for k in ("A", "B1", "B2", "C1", "C2", "D11", "D12", "D21")),
-                         ex(X), ex(Y), Ydot, design.gamma, design.hat)
-
-
 def controller_at(design: LPVOutputFeedback, rho: np.ndarray, rho_dot: np.ndarray) -> LPVController:
     """(A_K, B_K, C_K, D_K) at (ρ, ρ̇), both (P, m), in the plant's input/output units."""
     rho = np.atleast_2d(np.asarray(rho, float))
@@ -338,48 +320,3 @@ def controller_at(design: LPVOutputFeedback, rho: np.ndarray, rho_dot: np.ndarra
     return of_controller_at(prob.plant_at(rho, output_feedback=True), phi, psi, dpsi, rho_dot,
                             design.X, design.Y, design.state_scaling, design.input_scaling,
                             design.output_scaling, design.gamma, design.hat)
-
-
-def certify_output_feedback(design: LPVOutputFeedback,
-                            check_grid: np.ndarray | None = None) -> LPVCertificate:
-    """Closed-loop re-check of an output-feedback design on ``check_grid`` × rate vertices.
-
-    The controller rebuilt at each (ρ, ρ̇) closes the loop; with X_cl = [[X, N], [N, N]],
-    N = X - Y⁻¹ (the Lyapunov matrix the change of variables implies for M = -Y), the
-    bounded-real LMI
-    [[Ẋ_cl + A_clᵀX_cl + X_clA_cl, X_clB_cl, C_clᵀ], [·, -γI, D_clᵀ], [·, ·, -γI]] < 0 and
-    X_cl > 0 must hold everywhere; frozen-ρ closed-loop poles are reported too.  Both are
-    affine in ρ̇ for fixed ρ (A_K is), so rate vertices suffice.
-    """
-    prob = design.problem
-    pts = refined_grid(prob.grid) if check_grid is None else np.atleast_2d(check_grid)
-    phi_d = prob.basis_at(pts, "x")[1]
-    psi_d = prob.basis_at(pts, "y")[1]
-    verts = rate_vertices(prob.rate_bounds,
-                          np.any(phi_d != 0, axis=(0, 1)) | np.any(psi_d != 0, axis=(0, 1)))
-    rates = np.concatenate([verts, np.zeros((1, prob.m))])          # last: frozen ρ̇ = 0
-    p, X, Y, Xdot, Ydot = _balanced_state(design, pts,
-                                          np.broadcast_to(rates, (len(pts),) + rates.shape))
-    K = _controller_balanced(design, p, X, Y, Ydot)
-    ex = lambda a: a[:, None]  # noqa: E731
-    A, B1, B2, C1, C2 = (ex(p[k]) for k in ("A", "B1", "B2", "C1", "C2"))
-    D11, D12, D21 = (ex(p[k]) for k in ("D11", "D12", "D21"))
-    Acl = np.block([[A + B2 @ K.DK @ C2, B2 @ K.CK], [K.BK @ C2, K.AK]])
-    Bcl = np.concatenate([B1 + B2 @ K.DK @ D21, K.BK @ D21], axis=-2)
-    Ccl = np.concatenate([C1 + D12 @ K.DK @ C2, D12 @ K.CK], axis=-1)
-    Dcl = D11 + D12 @ K.DK @ D21
-    Yinv = np.linalg.inv(Y)
-    N = X - Yinv
-    Xcl = np.block([[X, N], [N, N]])
-    Nd = Xdot + ex(Yinv) @ Ydot @ ex(Yinv)
-    Xcl_dot = np.block([[Xdot, Nd], [Nd, Nd]])
-    XA = ex(Xcl) @ Acl
-    Q = (Xcl_dot + XA + T(XA))[:, :-1]
-    S = np.concatenate([ex(Xcl) @ Bcl, T(Ccl)], axis=-1)[:, :-1]
-    lead = Dcl.shape[:-2]
-    R = np.block([[np.zeros(lead + (Dcl.shape[-1],) * 2), T(Dcl)],
-                  [Dcl, np.zeros(lead + (Dcl.shape[-2],) * 2)]])[:, :-1]
-    gain = np.block([[K.AK, K.BK], [K.CK, K.DK]])
-    return certificate_summary(design.gamma, Q, S, R, pts, verts, Xcl,
-                               np.linalg.norm(gain, 2, axis=(-2, -1)).max(axis=1),
-                               np.linalg.eigvals(Acl[:, -1]), squared=False)
