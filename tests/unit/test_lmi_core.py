@@ -1,0 +1,211 @@
+"""The generic LMI machinery (synth.solvers.lmi_core) on non-LPV problems.
+
+References, each independent of the LMI solvers: the H∞ norm of an LTI system by the
+Hamiltonian method (``synth.lti.hinf_norm``) and by python-control (SLICOT ab13dd) for the
+bounded-real lemma; scipy's ``solve_continuous_lyapunov`` for a trace-minimal Lyapunov
+matrix; and, for the coupled Lyapunov LMIs of a discrete-time Markov jump linear system
+(the coupling of Sect. 6.4, E_i(X) = Σ_j p_ij X_j), the spectral radius of the
+second-moment operator and the solution of the coupled Lyapunov equations, both from one
+N n² × N n² matrix built with ``np.kron``.  Every case runs on both solver paths: the
+structured interior-point method (``auto``) and Clarabel alone.
+"""
+
+from __future__ import annotations
+
+import doctest
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import control
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+import synth.solvers.lmi_core as lmi_core
+from synth.errors import InfeasibleError
+from synth.lti import hinf_norm
+from synth.solvers.lmi_core import (LMIStack, from_coords, lmi_groups, sandwich, solve_two_stage,
+                                    sym_basis, unit)
+
+ROOT = Path(__file__).resolve().parents[2]
+SOLVERS = ("auto", "clarabel")
+ONE = np.ones(1)            # sandwich weights of a single matrix variable
+
+
+def _ipm_path(status: tuple[str, ...], solver: str) -> bool:
+    """Whether the solve ran on the path asked for (no silent fall-back to Clarabel)."""
+    return all(("structured IPM" in s) == (solver == "auto") for s in status)
+
+
+def test_core_loads_no_lpv_module():
+    probe = ("import json, sys, synth.solvers.lmi_core\n"
+             "print(json.dumps(sorted(sys.modules)))")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                         check=True, cwd=ROOT)
+    loaded = json.loads(out.stdout)
+    lpv = [m for m in loaded if m in ("synth.lpv", "synth.verify.lpv", "runtime.lpv_formulas")
+           or m.startswith(("synth.solvers.lpv", "synth.methods", "synth.problems"))]
+    assert "synth.solvers.lmi_core" in loaded and lpv == []
+
+
+def test_module_example_holds():
+    result = doctest.testmod(lmi_core)
+    assert result.attempted > 0 and result.failed == 0
+
+
+def _stable_system(rng, n, nw, nz):
+    A = rng.standard_normal((n, n))
+    A -= (np.max(np.linalg.eigvals(A).real) + 0.5) * np.eye(n)
+    return A, rng.standard_normal((n, nw)), rng.standard_normal((nz, n)), \
+        0.3 * rng.standard_normal((nz, nw))
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("seed", [0, 1])
+def test_bounded_real_lemma_gives_the_hinf_norm(seed, solver):
+    # min γ s.t. [[AᵀP + PA, PB, Cᵀ], [BᵀP, -γI, Dᵀ], [C, D, -γI]] < 0, P > 0: γ* = ‖G‖∞.
+    rng = np.random.default_rng(seed)
+    n, nw, nz = 4, 2, 3
+    A, B, C, D = _stable_system(rng, n, nw, nz)
+    E = sym_basis(n)
+    npx = E.shape[0]
+    nv, ip, ig = npx + 1, slice(0, npx), npx
+    brl = LMIStack((), (n, nw, nz), nv)
+    brl.add(0, 0, sandwich(A.T, E, None, ONE), ip)                  # AᵀP + PA
+    brl.add(1, 0, sandwich(B.T, E, None, ONE), ip)                  # BᵀP
+    brl.add(1, 1, -0.5 * np.eye(nw)[..., None], slice(ig, ig + 1))  # -γI
+    brl.add(2, 0, C)
+    brl.add(2, 1, D)
+    brl.add(2, 2, -0.5 * np.eye(nz)[..., None], slice(ig, ig + 1))
+    pos = LMIStack((), (n,), nv)                                    # -P < 0
+    pos.add(0, 0, -0.5 * sandwich(None, E, None, ONE), ip)
+    res = solve_two_stage(lmi_groups([brl, pos]), nv, cost1=unit(nv, ig), bounds1=[],
+                          margin=1e-6, what="bounded-real lemma", solver=solver)
+    assert _ipm_path(res.status, solver)
+    gamma = res.v[ig]
+    reference = hinf_norm(A, B, C, D, rtol=1e-9)
+    assert reference == pytest.approx(float(control.norm(control.ss(A, B, C, D), p="inf")),
+                                      rel=1e-6)
+    assert gamma == pytest.approx(reference, rel=1e-5)
+    assert gamma >= reference          # the margin (1e-6) covers the solvers' residuals
+    P = from_coords(res.v[ip], E, 1)[0]
+    assert np.linalg.eigvalsh(P)[0] > 0
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_trace_minimal_lyapunov_matrix_is_the_lyapunov_solution(solver):
+    # min tr P s.t. AᵀP + PA + Q ≤ 0: every feasible P exceeds the solution of AᵀP + PA + Q = 0.
+    rng = np.random.default_rng(5)
+    n = 5
+    A = _stable_system(rng, n, 1, 1)[0]
+    G = rng.standard_normal((n, n))
+    Q = G @ G.T + np.eye(n)
+    E = sym_basis(n)
+    nv = E.shape[0]
+    lyap = LMIStack((), (n,), nv)
+    lyap.add(0, 0, sandwich(A.T, E, None, ONE), slice(0, nv))
+    lyap.add(0, 0, 0.5 * Q)
+    res = solve_two_stage(lmi_groups([lyap]), nv, cost1=np.trace(E, axis1=1, axis2=2),
+                          bounds1=[], margin=1e-9, what="Lyapunov LMI", solver=solver)
+    assert _ipm_path(res.status, solver)
+    P = from_coords(res.v, E, 1)[0]
+    P_ref = sla.solve_continuous_lyapunov(A.T, -Q)
+    assert np.linalg.norm(P - P_ref) <= 1e-5 * np.linalg.norm(P_ref)
+
+
+# ----------------------------------------------------------------------------- Markov jumps
+
+def second_moment_operator(As, P) -> np.ndarray:
+    """Q_j(k+1) = Σ_i p_ij A_i Q_i(k) A_iᵀ as an N n² × N n² matrix (vec, row-major)."""
+    N, n = len(As), As[0].shape[0]
+    out = np.zeros((N * n * n, N * n * n))
+    for i in range(N):
+        for j in range(N):
+            out[j * n * n:(j + 1) * n * n, i * n * n:(i + 1) * n * n] = \
+                P[i, j] * np.kron(As[i], As[i])
+    return out
+
+
+def coupled_lyapunov(As, P) -> np.ndarray:
+    """X_i = A_iᵀ E_i(X) A_i + I solved as one linear system (the adjoint operator)."""
+    N, n = len(As), As[0].shape[0]
+    adjoint = np.zeros((N * n * n, N * n * n))
+    for i in range(N):
+        for j in range(N):
+            adjoint[i * n * n:(i + 1) * n * n, j * n * n:(j + 1) * n * n] = \
+                P[i, j] * np.kron(As[i].T, As[i].T)
+    x = np.linalg.solve(np.eye(N * n * n) - adjoint, np.tile(np.eye(n).reshape(-1), N))
+    return x.reshape(N, n, n)
+
+
+def mjls_lmis(As, Ps) -> tuple[list, int, np.ndarray]:
+    """A_iᵀ E_i^k(X) A_i - X_i + I ≤ 0 per mode i and transition matrix P^k, X_i ≥ 0.
+
+    The LMIs are homogeneous in X but for the normalization +I, so with one transition
+    matrix they are feasible iff the strict ones are, iff the system is mean-square stable,
+    iff ρ(second-moment operator) < 1.  Returns (stacks, nv, basis).
+    """
+    As, Ps = np.asarray(As), np.asarray(Ps)
+    N, n, K = As.shape[0], As.shape[1], Ps.shape[0]
+    E = sym_basis(n)
+    nv = N * E.shape[0]
+    xs = slice(0, nv)
+    weights = np.moveaxis(Ps, 0, 1)                                   # (i, k, j) = p^k_ij
+    At = np.swapaxes(As, -1, -2)[:, None]
+    coupled = LMIStack((N, K), (n,), nv)
+    coupled.add(0, 0, 0.5 * sandwich(At, E, As[:, None], weights), xs)
+    coupled.add(0, 0, -0.5 * sandwich(None, E, None, np.eye(N))[:, None], xs)
+    coupled.add(0, 0, 0.5 * np.eye(n))
+    pos = LMIStack((N,), (n,), nv)
+    pos.add(0, 0, -0.5 * sandwich(None, E, None, np.eye(N)), xs)
+    return [coupled, pos], nv, E
+
+
+A_UNSTABLE_MODE = np.array([[[1.2, 0.3], [0.0, 0.4]], [[0.3, 0.0], [0.2, 0.5]]])
+A_STABLE_MODES = 0.8 * np.array([[[0.0, 2.0], [0.0, 0.5]], [[0.5, 0.0], [2.0, 0.0]]])
+
+
+def _mjls_solve(As, Ps, solver):
+    stacks, nv, E = mjls_lmis(As, Ps)
+    cost = np.tile(np.trace(E, axis1=1, axis2=2), len(As))           # Σ_i tr X_i
+    res = solve_two_stage(lmi_groups(stacks), nv, cost1=cost, bounds1=[], margin=1e-9,
+                          what="coupled Lyapunov LMIs", solver=solver)
+    return res, from_coords(res.v, E, len(As))
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_mean_square_stable_jump_system_is_feasible(solver):
+    # Mode 1 is unstable on its own (eigenvalue 1.2) but is left often enough.
+    P = np.array([[0.2, 0.8], [0.6, 0.4]])
+    assert np.max(np.abs(np.linalg.eigvals(A_UNSTABLE_MODE[0]))) > 1
+    assert np.max(np.abs(np.linalg.eigvals(second_moment_operator(A_UNSTABLE_MODE, P)))) < 0.6
+    res, X = _mjls_solve(A_UNSTABLE_MODE, P[None], solver)
+    assert _ipm_path(res.status, solver)
+    # Σ tr X_i is minimized by the solution of the coupled Lyapunov equations.
+    X_ref = coupled_lyapunov(A_UNSTABLE_MODE, P)
+    assert np.linalg.norm(X - X_ref) <= 1e-5 * np.linalg.norm(X_ref)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_jump_system_of_stable_modes_can_be_infeasible(solver):
+    # Both modes are Schur stable, yet switching between them makes the second moment grow.
+    P = np.full((2, 2), 0.5)
+    assert all(np.max(np.abs(np.linalg.eigvals(A))) < 1 for A in A_STABLE_MODES)
+    assert np.max(np.abs(np.linalg.eigvals(second_moment_operator(A_STABLE_MODES, P)))) > 1.3
+    with pytest.raises(InfeasibleError, match="coupled Lyapunov LMIs: the LMIs have no solution"):
+        _mjls_solve(A_STABLE_MODES, P[None], solver)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_polytope_with_an_unstable_vertex_is_infeasible(solver):
+    # LMIs over modes × vertices of a polytope of transition matrices (Sect. 6.4.3): one
+    # common X must serve every vertex, so one vertex with ρ > 1 makes them infeasible
+    # although the other alone is feasible.
+    Ps = np.array([[[0.2, 0.8], [0.6, 0.4]], [[0.9, 0.1], [0.6, 0.4]]])
+    rho = [np.max(np.abs(np.linalg.eigvals(second_moment_operator(A_UNSTABLE_MODE, P))))
+           for P in Ps]
+    assert rho[0] < 1 < rho[1]
+    with pytest.raises(InfeasibleError):
+        _mjls_solve(A_UNSTABLE_MODE, Ps, solver)
