@@ -11,8 +11,8 @@ Two problem forms (``docs/specs.md``):
 Basis functions φ_i (and ψ_i for Y) are expression strings; their gradients are derived
 symbolically and stored as strings.  The designs are
 :func:`synth.solvers.lpv_sf.lpv_state_feedback` and
-:func:`synth.solvers.lpv_of.lpv_output_feedback`; the certificate
-(:mod:`synth.verify.lpv`) re-checks the closed loop on a refined grid; the runtime law is ``runtime.laws.lpv``.
+:func:`synth.solvers.lpv_of.lpv_output_feedback`; the certificate (:mod:`synth.verify.lpv`)
+re-checks the closed loop on a refined grid; the runtime law is ``runtime.laws.lpv``.
 """
 
 from __future__ import annotations
