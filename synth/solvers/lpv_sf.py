@@ -153,7 +153,8 @@ def lpv_state_feedback(problem: LPVProblem, *, backoff: float = 1.15, margin: fl
         (100× Clarabel's default feasibility tolerance), so strict LMIs stay strict despite
         solver residuals; see :func:`synth.solvers.lmi_core.solve_two_stage`.
     certify : bool
-        Run :func:`synth.verify.lpv.certify_state_feedback` on ``check_grid`` (default: the refined grid).
+        Run :func:`synth.verify.lpv.certify_state_feedback` on ``check_grid`` (default: the
+        refined grid).
     solver_options : dict, optional
         Passed to Clarabel through cvxpy.
     solver : {"auto", "clarabel"}
