@@ -115,7 +115,11 @@ class Result:
 
 
 class _Plant:
-    """The actuation facts of the simulated arm and what the controller has been told of them."""
+    """The actuation facts of the simulated arm and what the controller has been told of them.
+
+    The derived facts (``held``, ``codes``, ``configuration``) are recomputed only when an
+    event changes the actuation, so a run without events pays nothing for them.
+    """
 
     def __init__(self, scenario: Scenario):
         n = scenario.n
@@ -130,23 +134,23 @@ class _Plant:
         self.mode_path = scenario.modes.realize(scenario.duration) if scenario.modes else None
         self.mode = -1 if self.modes is None else int(self.mode_path[0])
         self.delay = scenario.detection_delay
+        self.events: list[Event] = []
+        self._update()
         self.initial = self.configuration
         self.reports = [(0.0, self.configuration, self.mode)]     # (time, configuration, mode)
-        self.events: list[Event] = []
 
-    @property
-    def configuration(self) -> str:
-        return "".join("A" if a else "P" for a in self.actuated)
-
-    @property
-    def held(self) -> np.ndarray:
-        return self.braked | self.seized
-
-    def codes(self) -> np.ndarray:
-        return np.where(self.held, LOCKED, np.where(self.actuated, ACTIVE, FREE)).astype(np.int64)
+    def _update(self) -> None:
+        self.held = self.braked | self.seized
+        self.held.setflags(write=False)            # handed to the controller as it is
+        self.any_held = bool(self.held.any())
+        self.codes = np.where(self.held, LOCKED, np.where(self.actuated, ACTIVE, FREE)).astype(np.int64)
+        self.all_actuated = bool(self.actuated.all())
+        self.configuration = "".join("A" if a else "P" for a in self.actuated)
 
     def known(self, t: float) -> tuple[str, int]:
         """The configuration and mode the controller has been told of at ``t``."""
+        if len(self.reports) == 1:
+            return self.reports[0][1], self.reports[0][2]
         for time, config, mode in reversed(self.reports):
             if time + self.delay <= t + 1e-12:
                 return config, mode
@@ -154,12 +158,19 @@ class _Plant:
 
     def advance(self, t: float, k_mode: int, q, qd) -> None:
         """Apply the faults, mode jumps and scenario brake commands due at ``t``."""
-        for fault in [f for f in self.pending if f.due(t, q, qd)]:
+        if not (self.pending or self.modes is not None or self.brake_commands):
+            return
+        due = [f for f in self.pending if f.due(t, q, qd)]
+        jump = self.modes is not None and k_mode < self.mode_path.size and self.mode_path[k_mode] != self.mode
+        braking = bool(self.brake_commands) and self.brake_commands[0].time <= t + 1e-12
+        if not (due or jump or braking):
+            return
+        for fault in due:
             self.pending.remove(fault)
             self.actuated[fault.joint] = False
             self.seized[fault.joint] |= fault.type == "locked"
             self.events.append(Event(t, f"fault_{fault.type}", fault.joint))
-        if self.modes is not None and k_mode < self.mode_path.size and self.mode_path[k_mode] != self.mode:
+        if jump:
             self.mode = int(self.mode_path[k_mode])
             self.events.append(Event(t, f"mode_{self.mode}", -1))
             if self.modes.configurations is not None:
@@ -170,6 +181,7 @@ class _Plant:
         while self.brake_commands and self.brake_commands[0].time <= t + 1e-12:
             command = self.brake_commands.pop(0)
             self.set_brake(t, command.joint, command.engage)
+        self._update()
         if self.configuration != self.reports[-1][1] or self.mode != self.reports[-1][2]:
             self.reports.append((t, self.configuration, self.mode))
 
@@ -177,6 +189,7 @@ class _Plant:
         if self.braked[joint] != engage:
             self.braked[joint] = engage
             self.events.append(Event(t, "brake_engaged" if engage else "brake_released", joint))
+            self._update()
 
 
 def run(controller: Controller, robot, scenario: Scenario) -> Result:
@@ -211,28 +224,27 @@ def run(controller: Controller, robot, scenario: Scenario) -> Result:
                                    np.empty(steps + 1, bool))
     status: dict[str, np.ndarray] = {}
     q, qd = scenario.reference.q0.copy(), np.zeros(n)
-    if plant.held.any():
-        qd = engage_brakes(robot, q, qd, plant.held)
 
     def accel(time, q, qd, applied, held):
         torque = applied + disturbance(time)
-        if held.any():
+        if held is not None:
             return constrained_dynamics(robot, q, qd, torque, held).qdd
         return robot.forward_dynamics(q, qd, torque)
 
     command = np.zeros(n)
     h = scenario.dt
+    no_holding = np.zeros(n)
     for k in range(steps + 1):
         time = t[k]
         held_before = plant.held
         k_mode = -1 if mode_steps is None else int(np.floor(k / mode_steps + 1e-9))
         plant.advance(time, k_mode, q, qd)
         ref = scenario.reference(time)
+        config, mode = plant.known(time)
         if k % hold == 0:
             noise = rng.normal(0.0, scenario.noise_std, 2 * n) if scenario.noise_std > 0 else np.zeros(2 * n)
-            config, mode = plant.known(time)
             out = controller.step(time, Measurement(q + noise[:n], qd + noise[n:], *ref,
-                                                    configuration=config, locked=plant.held.copy(),
+                                                    configuration=config, locked=plant.held,
                                                     mode=None if mode < 0 else mode))
             command = np.asarray(out.u, float)
             if command.shape != (n,) or not np.all(np.isfinite(command)):
@@ -242,17 +254,16 @@ def run(controller: Controller, robot, scenario: Scenario) -> Result:
                     plant.set_brake(time, int(j), bool(out.brakes[j]))
             for name, value in out.status.items():
                 status.setdefault(name, np.full(steps + 1, np.nan))[k:] = value
-        held = plant.held
-        if (held & ~held_before).any():
+        held = plant.held if plant.any_held else None
+        if held is not None and (held & ~held_before).any():
             qd = engage_brakes(robot, q, qd, held)
-        applied = np.where(plant.actuated, command, 0.0)
+        applied = command if plant.all_actuated else np.where(plant.actuated, command, 0.0)
         dist = disturbance(time)
         logs["q"][k], logs["qd"][k], logs["q_ref"][k], logs["qd_ref"][k] = q, qd, ref[0], ref[1]
         logs["tau"][k], logs["tau_command"][k], logs["tau_disturbance"][k] = applied, command, dist
-        logs["holding_torque"][k] = (constrained_dynamics(robot, q, qd, applied + dist, held).holding
-                                     if held.any() else 0.0)
-        codes[k], brakes[k], mode_log[k] = plant.codes(), plant.braked, plant.mode
-        config, mode = plant.known(time)
+        logs["holding_torque"][k] = (no_holding if held is None else
+                                     constrained_dynamics(robot, q, qd, applied + dist, held).holding)
+        codes[k], brakes[k], mode_log[k] = plant.codes, plant.braked, plant.mode
         mode_known[k], alarm[k] = mode, config != plant.initial
         if k == steps:
             break
