@@ -200,10 +200,10 @@ class Recorder:
         self.norms = []
 
     def step(self, t, measurement):
-        torque = self.controller.step(t, measurement).u
+        command = self.controller.step(t, measurement)
         estimate = getattr(self.controller, self.attribute)
         self.norms.append(float(estimate @ estimate))
-        return torque
+        return command
 
 
 @pytest.mark.parametrize("name, attribute", [("ch4_adaptive", "theta_hat"), ("ch4_neural", "theta")])
