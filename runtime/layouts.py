@@ -1,0 +1,229 @@
+"""The artifact layout of every kind (``runtime.layout``), the single declaration that synth's
+writer and loader, the runtime laws and ``docs/artifact-format.md`` use.
+
+Dimensions: n joints; nx, nk states of plant and controller; ny, nu measured outputs and
+controls; G grid points, m scheduling parameters, M and My basis functions (LPV); h hidden
+neurons per network.
+"""
+
+from __future__ import annotations
+
+from runtime.layout import AttrIs, Entry, Layout, Part, Present
+
+F, I, B, S = "float64", "int64", "bool", "str"
+
+
+def robot_part(when: Present | None = None) -> Part:
+    """/problem/robot: the controller's nominal planar arm (``runtime.stored``)."""
+    g = "problem/robot"
+    return Part((
+        Entry(f"{g}/masses", F, ("n",), "kg", "link masses"),
+        Entry(f"{g}/lengths", F, ("n",), "m", "link lengths"),
+        Entry(f"{g}/coms", F, ("n",), "m", "distance of each link's centre of mass from its joint"),
+        Entry(f"{g}/inertias", F, ("n",), "kg m²", "link inertias about the centre of mass"),
+        Entry(f"{g}/viscous_friction", F, ("n",), "N m s/rad", "viscous friction coefficients"),
+        Entry(g, S, (), "", "`planar_arm`", attr="model"),
+        Entry(g, F, (), "m/s²", "gravity", attr="gravity"),
+        Entry(g, F, (), "kg", "payload at the tip", attr="payload")), when)
+
+
+def _state_space(group: str, meaning: str) -> tuple[Entry, ...]:
+    return (Entry(f"{group}/A", F, ("nk", "nk"), "", meaning),
+            Entry(f"{group}/B", F, ("nk", "ny"), "", "input matrix, from y"),
+            Entry(f"{group}/C", F, ("nu", "nk"), "", "output matrix, to u"),
+            Entry(f"{group}/D", F, ("nu", "ny"), "", "feedthrough, u = K y"))
+
+
+_CT = Present("problem/computed_torque")
+#: ``hinf``, ``h2``: the generalized plant of Chapter 2 (Eqs. 2.15–2.19) or an explicit one.
+LTI_PLANT = Part((
+    Entry("problem/P", I, (), "", "y = the last nmeas outputs of P", attr="nmeas",
+          bound="> 0", defines="ny"),
+    Entry("problem/P", I, (), "", "u = the last ncon inputs of P", attr="ncon",
+          bound="> 0", defines="nu"),
+    Entry("problem/P/A", F, ("nx", "nx"), "", "generalized plant x' = Ax + B[w; u]"),
+    Entry("problem/P/B", F, ("nx", "ni"), "", "inputs [w; u]"),
+    Entry("problem/P/C", F, ("no", "nx"), "", "outputs [z; y] = Cx + D[w; u]"),
+    Entry("problem/P/D", F, ("no", "ni"), "", "feedthrough")))
+#: ``hinf``: the γ-iteration's range and the γ the controller was built for.
+GAMMA_SEARCH = Part((
+    Entry("problem", F, (), "", "γ search: lower end", attr="gamma_min", bound=">= 0"),
+    Entry("problem", F, (), "", "γ search: upper end", attr="gamma_max", bound="> 0"),
+    Entry("problem", F, (), "", "γ search: relative tolerance", attr="gamma_rtol", bound="> 0"),
+    Entry("solution", F, (), "", "the γ the controller was built for", attr="gamma_bound",
+          bound="> 0")))
+#: The computed-torque loop (2.3)–(2.4) of a robot-derived ``hinf``/``h2`` design.
+COMPUTED_TORQUE = (Part((
+    Entry("problem/computed_torque/Kp", F, ("n", "n"), "1/s²", "PD gain of the inner loop (2.4)"),
+    Entry("problem/computed_torque/Kd", F, ("n", "n"), "1/s", "PD gain of the inner loop (2.4)"),
+    Entry("problem/computed_torque/We", F, (3,), "", "weight (2.10) as (a, c, d) of "
+          "W(s) = d + c/(s − a)"),
+    Entry("problem/computed_torque/Wdelta", F, (3,), "", "weight (2.11), as We"),
+    Entry("problem/computed_torque", F, (), "", "s_y: the outer loop reads y = s_y (q^d − q)",
+          attr="output_scale", bound="> 0"),
+    Entry("problem/computed_torque", S, (), "", "how We, Wdelta are laid out",
+          attr="weight_layout")), _CT), robot_part(_CT))
+#: The controller of ``hinf``/``h2``: continuous K and its discrete realization Kd.
+LTI_SOLUTION = Part((
+    Entry("solution", F, (), "", "achieved closed-loop ‖T_zw‖∞ (Hamiltonian method)",
+          attr="gamma", bound="> 0"),
+    *_state_space("solution/K", "continuous controller, u = K y (hinfsyn's sign)"),
+    *_state_space("solution/Kd", "discrete realization the runtime runs"),
+    Entry("solution/Kd", F, (), "s", "control period", attr="dt", bound="> 0"),
+    Entry("solution/Kd", S, (), "", "discretization (`zoh`)", attr="method")))
+
+
+def _game_solution(gains: tuple[Entry, ...]) -> Part:
+    return Part((
+        Entry("solution", F, (), "", "the γ designed for (inf for the H2 limit)", attr="gamma",
+              bound="> 0", finite=False),
+        Entry("solution", S, (), "", "how γ was obtained", attr="gamma_source"),
+        Entry("solution", F, (), "s", "control period", attr="dt", bound="> 0"),
+        Entry("solution/T0", F, ("2*n", "2*n"), "", "[[I, 0], [T11, T12]], Eq. (3.15) or (3.23)"),
+        Entry("solution/R", F, ("n", "n"), "", "R of u* = −R⁻¹BᵀT0x̃ (3.14)"),
+        *gains))
+
+
+def game_hinf_parts() -> tuple[Part, ...]:
+    """The H∞ design of Sect. 3.3.1: ``game_hinf`` and the base of the Chapter 4 kinds."""
+    w = "problem/weights"
+    return (robot_part(), Part((
+        Entry(f"{w}/Q1", F, ("n", "n"), "", "factor Q1 of Q (3.17)"),
+        Entry(f"{w}/Q2", F, ("n", "n"), "", "factor Q2 of Q (3.17)"),
+        Entry(f"{w}/Q12", F, ("n", "n"), "", "cross block Q12 of Q (3.17)"),
+        Entry(f"{w}/R", F, ("n", "n"), "", "control weight R as the spec gave it"),
+        Entry(w, S, (), "", "`given`, `min` or `h2_limit`", attr="gamma_choice"))),
+        Part((Entry(w, F, (), "", "relative margin of γ above sqrt(λmax(R))",
+                    attr="gamma_margin", bound="> 0"),), AttrIs(w, "gamma_choice", "min")),
+        _game_solution((Entry("solution/K", F, ("n", "n"), "", "K of (3.15): P of (3.12)"),)))
+
+
+def game_mixed_parts() -> tuple[Part, ...]:
+    """The mixed H2/H∞ design of Sect. 3.3.2."""
+    w = "problem/weights"
+    return (robot_part(), Part((
+        Entry(f"{w}/Q1", F, ("2*n", "2*n"), "", "H∞ weight of J1 (3.20)"),
+        Entry(f"{w}/Q2", F, ("2*n", "2*n"), "", "H2 weight of J2 (3.19)"),
+        Entry(w, S, (), "", "`given` or `from_R`", attr="gamma_choice"))),
+        Part((Entry(f"{w}/R", F, ("n", "n"), "", "the requested R γ was derived from (3.26)"),
+              Entry(w, F, (), "", "accepted relative mismatch of R with (3.26)", attr="R_rtol",
+                    bound="> 0")), AttrIs(w, "gamma_choice", "from_R")),
+        _game_solution((Entry("solution/K1", F, ("n", "n"), "", "K1 of (3.24)"),
+                        Entry("solution/K2", F, ("n", "n"), "", "K2 solving (3.22)"))))
+
+
+def _region(gain: str, size: str, meaning: str) -> tuple[Entry, ...]:
+    a = "problem/adaptation"
+    return (Entry(f"{a}/{gain}", F, (size, size), "", meaning),
+            Entry(f"{a}/theta0", F, (size,), "", "initial estimate"),
+            Entry(a, F, (), "", "region θ̂ᵀθ̂ ≤ M_θ + δ of (4.7)", attr="M_theta", bound="> 0"),
+            Entry(a, F, (), "", "δ of (4.7)", attr="delta", bound="> 0"))
+
+
+def adaptive_parts() -> tuple[Part, ...]:
+    """``adaptive_hinf`` (Sect. 4.2): the H∞ design and the update law (4.6)–(4.7)."""
+    return (*game_hinf_parts(), Part((
+        *_region("S", "3*n", "adaptation weight S of (4.6)"),
+        Entry("problem/adaptation/parameter_names", S, ("3*n",), "",
+              "what each entry of θ̂ estimates (offsets from the nominal robot)"))))
+
+
+def neural_parts() -> tuple[Part, ...]:
+    """``neural_hinf`` (Sect. 4.3): the H∞ design, the networks (4.8) and the law (4.10)."""
+    net = "problem/network"
+    return (*game_hinf_parts(), Part((
+        Entry(f"{net}/weights", F, ("n", "h", "5*n"), "", "w_ij^k of (4.8), inputs "
+              "x_e = [q̈^d; q̇^d; q^d; q̇; q]"),
+        Entry(f"{net}/biases", F, ("n", "h"), "", "m_i^k of (4.8)"),
+        Entry(net, F, (), "", "c of k(x_e) = c‖x̃‖ (4.12)", attr="vsc_gain", bound=">= 0"),
+        *_region("Z", "n*h", "adaptation weight Z of (4.10)"))))
+
+
+#: Plant stacks of each LPV kind with the book's names (Eqs. 3.29 and 3.34).
+LPV_STACKS = {
+    "lpv_sf": {"A": ("nx", "nx"), "B1": ("nx", "nw"), "B2": ("nx", "nu"), "C1": ("nz", "nx"),
+               "C2": ("nu", "nx")},
+    "lpv_of": {"A": ("nx", "nx"), "B1": ("nx", "nw"), "B2": ("nx", "nu"), "C1": ("nz", "nx"),
+               "C2": ("ny", "nx"), "D11": ("nz", "nw"), "D12": ("nz", "nu"),
+               "D21": ("ny", "nw")}}
+
+
+def _basis(which: str, size: str, meaning: str) -> tuple[Entry, ...]:
+    return (Entry(f"solution/{which}", S, (size,), "", meaning),
+            Entry(f"solution/{which}_grad", S, (f"{size}*m",), "",
+                  f"∂/∂ρ_j of each entry of {which}, row-major"),
+            Entry("solution", I, (2,), "", f"[{size}, m], the shape of {which}_grad",
+                  attr=f"{which}_grad_shape", bound="> 0"))
+
+
+def lpv_parts(stacks: dict, equation: str) -> tuple[Part, ...]:
+    """What ``lpv_sf`` and ``lpv_of`` (Sect. 3.4) share: the grid, the plant ``stacks`` of
+    Eq. ``equation``, the options, the plant model (robot or explicit form), basis and X."""
+    grid = Part((
+        Entry("problem/rho", F, ("G", "m"), "rad or the parameter's unit", "the solve grid"),
+        Entry("problem/rho_names", S, ("m",), "", "the parameter names expressions use"),
+        Entry("problem/rate_bounds", F, ("m", 2), "per s", "[lower, upper] of each ρ̇"),
+        *(Entry(f"problem/{key}", F, ("G", *shape), "", f"{key} of Eq. "
+                f"({equation}) at each grid point")
+          for key, shape in stacks.items())))
+    s = "problem/synthesis"
+    options = Part((
+        Entry(s, F, (), "", "γ_design / γ_opt", attr="backoff", bound="> 0"),
+        Entry(s, F, (), "", "strictness margin of the LMIs", attr="margin", bound="> 0"),
+        Entry(s, B, (), "", "constant Â_K, B̂_K, Ĉ_K, D_K (`lpv_of`)", attr="constant_hat"),
+        Entry(s, F, (), "", "rebuild level above the LMIs' γ (`lpv_of`)",
+              attr="reconstruction_slack", bound=">= 0"),
+        Entry(s, I, (), "", "certificate grid refinement", attr="check_factor", bound="> 0"),
+        Entry(s, S, (), "", "`auto` or `clarabel`", attr="solver")))
+    q = Present("problem/quasi_lpv")
+    robot_form = Part((
+        Entry("problem/quasi_lpv/rho_states", I, ("m",), "", "indices into x̃ = [q̃; q̃̇] of "
+              "the scheduled error states", bound=">= 0"),
+        Entry("problem/quasi_lpv/reference", F, ("n",), "rad", "q^d at which A(q, q̇) of (3.4) "
+              "is frozen"),
+        Entry("problem/quasi_lpv/velocity", F, ("n",), "rad/s", "q̇ at which A is frozen")), q)
+    e = Present("problem/plant_expressions")
+    explicit = Part(tuple(
+        entry for key in stacks for entry in (
+            Entry(f"problem/plant_expressions/{key}", S, (None,), "",
+                  f"entries of {key}, row-major, numbers or expressions of ρ"),
+            Entry("problem/plant_expressions", I, (2,), "", f"[rows, cols] of {key}",
+                  attr=f"{key}_shape", bound="> 0"))), e)
+    solution = Part((
+        Entry("solution", F, (), "", "design γ", attr="gamma", bound="> 0"),
+        Entry("solution", F, (), "", "grid infimum of stage 1", attr="gamma_opt", bound="> 0"),
+        Entry("solution", F, (), "", "back-off γ / γ_opt", attr="backoff", bound="> 0"),
+        Entry("solution", F, (), "s", "control period", attr="dt", bound="> 0"),
+        *_basis("basis", "M", "φ_i of X(ρ), Eq. (3.32)"),
+        Entry("solution/X", F, ("M", "nx", "nx"), "", "X_i of Eq. (3.32), plant coordinates"),
+        Entry("solution/state_scaling", F, ("nx",), "", "diagonal T (x = T x̃) of the balanced "
+              "coordinates", bound="> 0"),
+        Entry("solution/solver_status", S, (None,), "", "the status of every solve, in order "
+              "(a record, not trusted)")))
+    return grid, options, robot_part(q), robot_form, explicit, solution
+
+
+#: ``lpv_of``: Y(ρ) and the balanced coordinates of the output-feedback controller (3.43).
+LPV_OF_SOLUTION = Part((
+    *_basis("basis_y", "My", "ψ_i of Y(ρ), Eq. (3.43)"),
+    Entry("solution/Y", F, ("My", "nx", "nx"), "", "Y_i of Eq. (3.43)"),
+    Entry("solution/input_scaling", F, ("nu",), "", "S_u of the balanced coordinates",
+          bound="> 0"),
+    Entry("solution/output_scaling", F, ("ny",), "", "S_y of the balanced coordinates",
+          bound="> 0")))
+#: ``lpv_of`` with ``constant_hat``: the book's constant controller variant (Sect. 3.5.3).
+LPV_HAT = Part((
+    Entry("solution/hat/A", F, ("nx", "nx"), "", "Â_K (balanced coordinates)"),
+    Entry("solution/hat/B", F, ("nx", "ny"), "", "B̂_K"),
+    Entry("solution/hat/C", F, ("nu", "nx"), "", "Ĉ_K"),
+    Entry("solution/hat/D", F, ("nu", "ny"), "", "D_K")),
+    AttrIs("problem/synthesis", "constant_hat", True))
+
+
+LAYOUTS = {layout.kind: layout for layout in (
+    Layout("hinf", (LTI_PLANT, GAMMA_SEARCH, *COMPUTED_TORQUE, LTI_SOLUTION)),
+    Layout("h2", (LTI_PLANT, *COMPUTED_TORQUE, LTI_SOLUTION)),
+    Layout("game_hinf", game_hinf_parts()), Layout("game_mixed", game_mixed_parts()),
+    Layout("adaptive_hinf", adaptive_parts()), Layout("neural_hinf", neural_parts()),
+    Layout("lpv_sf", lpv_parts(LPV_STACKS["lpv_sf"], "3.29")),
+    Layout("lpv_of", (*lpv_parts(LPV_STACKS["lpv_of"], "3.34"), LPV_OF_SOLUTION, LPV_HAT)))}
