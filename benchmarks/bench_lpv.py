@@ -47,7 +47,7 @@ import numpy as np
 import yaml
 
 from synth.lpv import LPVProblem, rate_vertices
-from synth.methods.lpv import LPVDesignProblem, read_problem
+from synth.methods.lpv import LPVDesignProblem, read_lpv_sf
 from synth.solvers.lmi import (STAGE1_OPTIONS, cvx_problem, lmi_groups, lpv_state_feedback,
                                sf_lmis, unit)
 from synth.spec import parse_spec
@@ -60,7 +60,7 @@ def spec_problem(L: int) -> LPVDesignProblem:
     data = yaml.safe_load(SPEC.read_text())
     for axis in data["scheduling"]:
         axis["points"] = L
-    return read_problem(parse_spec(yaml.safe_dump(data), str(SPEC)))
+    return read_lpv_sf(parse_spec(yaml.safe_dump(data), str(SPEC)))
 
 
 PROBLEM = spec_problem

@@ -20,7 +20,10 @@ def controller_from_artifact(artifact: Artifact):
     if law is None:
         raise ArtifactError(f"{artifact.path}: kind '{artifact.kind}' has no runtime law "
                             f"(known: {', '.join(sorted(LAWS))})")
-    return law(artifact)
+    try:
+        return law(artifact)
+    except ArtifactError as exc:
+        raise ArtifactError(f"{artifact.path}: {exc}") from None
 
 
 def load(path, *, allow_unverified: bool = False):

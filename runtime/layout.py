@@ -123,7 +123,8 @@ def _checked_shape(entry: Entry, value) -> tuple[int, ...]:
     if entry.dtype == "float64" and entry.finite and not np.all(np.isfinite(value)):
         raise ArtifactError(f"'{entry.where}' has non-finite entries")
     if entry.bound and not np.all(value > 0 if entry.bound == "> 0" else value >= 0):
-        raise ArtifactError(f"'{entry.where}' must be {entry.bound}")
+        shown = f" = {float(value)!r}" if not shape else ""
+        raise ArtifactError(f"'{entry.where}'{shown} must be {entry.bound}")
     return shape
 
 

@@ -57,6 +57,7 @@ def build(spec_path: str | Path, out_dir: str | Path) -> BuildReport:
     root = new_root(kind.name, spec.root.raw("name"), spec.sha256, cert.passed)
     root.items["spec"] = spec.text
     kind.store(problem, solution, root)
+    kind.layout.check(root)             # a writer that drifts from its declaration fails here
     root.items["certificate"] = cert.to_group()
     indexes = {}
     plan = getattr(problem, "simulation", None)

@@ -122,7 +122,10 @@ def _verify(args) -> int:
         kind = KINDS.get(artifact.kind)
         if kind is None:
             raise ArtifactError(f"{path}: unknown kind '{artifact.kind}'")
-        problem, solution = kind.load(artifact)
+        try:
+            problem, solution = kind.load(artifact)
+        except ArtifactError as exc:
+            raise ArtifactError(f"{path}: {exc}") from None
         cert = kind.certify(problem, solution)
         stored = artifact.root.get("certificate").attrs
         mismatched = [k for k, v in cert.figures.items()

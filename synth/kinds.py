@@ -1,7 +1,9 @@
 """The registry: one row per spec ``kind``, naming each layer's function for that method.
 
 The runtime keeps its own table (``runtime.laws.LAWS``) because it may not import synth;
-``tests/unit/test_kinds.py`` checks that both tables name the same kinds.
+both use the kind's artifact layout of ``runtime.layouts``.  ``tests/unit/test_kinds.py``
+checks that the tables name the same kinds and that each row builds, verifies and reloads
+its own kind.
 """
 
 from __future__ import annotations
@@ -9,7 +11,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
+from runtime.layout import Layout
+from runtime.layouts import LAYOUTS
 from synth.methods import adaptive, game, lpv, lti
+from synth.problems import game_design
 
 
 @dataclass(frozen=True)
@@ -28,26 +33,39 @@ class Kind:
     indexes: Callable | None = None   # optional (problem, solution, plant, Result) -> dict: extra
                                       # indexes of each simulated case (J1, J2), see build.py
 
+    @property
+    def layout(self) -> Layout:
+        """The kind's artifact layout (``runtime.layouts``), which ``store`` must produce."""
+        return LAYOUTS[self.name]
+
 
 KINDS = {k.name: k for k in (
     Kind("hinf", "H-infinity output feedback (DGKF gamma-iteration), Chap. 2",
-         lti.read_problem, lti.solve, lti.certify, lti.store, lti.load, lti.summary, 1e-6),
+         lti.read_hinf, lti.solve_hinf, lti.certify_hinf, lti.store_hinf, lti.load_hinf,
+         lti.summary_hinf, 1e-6),
     Kind("h2", "H2 output feedback as the gamma -> infinity limit, Chap. 2",
-         lti.read_problem, lti.solve, lti.certify, lti.store, lti.load, lti.summary, 1e-6),
+         lti.read_h2, lti.solve_h2, lti.certify_h2, lti.store_h2, lti.load_h2, lti.summary_h2,
+         1e-6),
     Kind("game_hinf", "Nonlinear H-infinity tracking by game theory, Sect. 3.3.1",
-         game.read_problem, game.solve, game.certify, game.store, game.load, game.summary, 1e-6,
-         game.cost_indexes),
+         game.read_game_hinf, game.solve_game_hinf, game.certify_game_hinf,
+         game_design.store_hinf, game.load_game_hinf, game.summary_game_hinf, 1e-6,
+         game.cost_indexes_game_hinf),
     Kind("game_mixed", "Nonlinear mixed H2/H-infinity tracking by game theory, Sect. 3.3.2",
-         game.read_problem, game.solve, game.certify, game.store, game.load, game.summary, 1e-6,
-         game.cost_indexes),
+         game.read_game_mixed, game.solve_game_mixed, game.certify_game_mixed,
+         game.store_game_mixed, game.load_game_mixed, game.summary_game_mixed, 1e-6,
+         game.cost_indexes_game_mixed),
     Kind("adaptive_hinf", "Adaptive nonlinear H-infinity, linear parameterization, Sect. 4.2",
-         adaptive.read_problem, adaptive.solve, adaptive.certify, adaptive.store, adaptive.load,
-         adaptive.summary, 1e-6),
+         adaptive.read_adaptive_hinf, adaptive.solve_adaptive_hinf,
+         adaptive.certify_adaptive_hinf, adaptive.store_adaptive_hinf,
+         adaptive.load_adaptive_hinf, adaptive.summary_adaptive_hinf, 1e-6),
     Kind("neural_hinf", "Adaptive neural-network nonlinear H-infinity, Sect. 4.3",
-         adaptive.read_problem, adaptive.solve, adaptive.certify, adaptive.store, adaptive.load,
-         adaptive.summary, 1e-6),
+         adaptive.read_neural_hinf, adaptive.solve_neural_hinf, adaptive.certify_neural_hinf,
+         adaptive.store_neural_hinf, adaptive.load_neural_hinf, adaptive.summary_neural_hinf,
+         1e-6),
     Kind("lpv_sf", "Gridded LPV state-feedback H-infinity by LMIs, Sect. 3.4.1",
-         lpv.read_problem, lpv.solve, lpv.certify, lpv.store, lpv.load, lpv.summary, 1e-2),
+         lpv.read_lpv_sf, lpv.solve_lpv_sf, lpv.certify_lpv_sf, lpv.store_lpv_sf,
+         lpv.load_lpv_sf, lpv.summary_lpv_sf, 1e-2),
     Kind("lpv_of", "Gridded LPV output-feedback H-infinity by LMIs, Sect. 3.4.2",
-         lpv.read_problem, lpv.solve, lpv.certify, lpv.store, lpv.load, lpv.summary, 1e-2),
+         lpv.read_lpv_of, lpv.solve_lpv_of, lpv.certify_lpv_of, lpv.store_lpv_of,
+         lpv.load_lpv_of, lpv.summary_lpv_of, 1e-2),
 )}

@@ -1,14 +1,14 @@
-"""Control laws evaluated online from an artifact, keyed by the artifact's kind."""
+"""Control laws evaluated online from an artifact: one reader per kind, keyed by the kind."""
 
 from runtime.laws import adaptive, game, lpv, lti, neural
 
 LAWS = {
-    "hinf": lti.from_artifact,
-    "h2": lti.from_artifact,
-    "game_hinf": game.from_artifact,
-    "game_mixed": game.from_artifact,
-    "adaptive_hinf": adaptive.from_artifact,
-    "neural_hinf": neural.from_artifact,
-    "lpv_sf": lpv.from_artifact,
-    "lpv_of": lpv.from_artifact,
+    "hinf": lti.hinf_law,
+    "h2": lti.h2_law,
+    "game_hinf": game.game_hinf_law,
+    "game_mixed": game.game_mixed_law,
+    "adaptive_hinf": adaptive.adaptive_hinf_law,
+    "neural_hinf": neural.neural_hinf_law,
+    "lpv_sf": lpv.lpv_sf_law,
+    "lpv_of": lpv.lpv_of_law,
 }

@@ -32,8 +32,10 @@ import numpy as np
 
 from runtime.artifact import Artifact
 from runtime.laws.base import Measurement
-from runtime.laws.game import (ErrorTransform, number_attr, positive_definite, positive_period,
-                               refused_values, stored_design)
+from runtime.laws.game import (ErrorTransform, positive_definite, positive_period, refused_values,
+                               stored_design)
+from runtime.layout import Layout
+from runtime.layouts import LAYOUTS
 from runtime.robots import PlanarArm
 
 
@@ -168,19 +170,18 @@ class AdaptiveHinfLaw:
         return out.torque
 
 
-def stored_region(artifact: Artifact, gain: str, p: int) -> tuple[np.ndarray, float, float, np.ndarray]:
-    """/problem/adaptation: the (p, p) adaptation weight ``gain`` (S or Z), M_θ, δ and θ(0)."""
-    weight = artifact.array(f"problem/adaptation/{gain}", (p, p))
-    theta0 = artifact.array("problem/adaptation/theta0", (p,))
-    M_theta = number_attr(artifact, "problem/adaptation", "M_theta", positive=True)
-    delta = number_attr(artifact, "problem/adaptation", "delta", positive=True)
-    return weight, M_theta, delta, theta0
+def stored_region(artifact: Artifact, layout: Layout, gain: str) -> tuple[np.ndarray, float, float, np.ndarray]:
+    """/problem/adaptation: the adaptation weight ``gain`` (S or Z), M_θ, δ and θ(0)."""
+    a = "problem/adaptation"
+    return (layout.array(artifact, f"{a}/{gain}"), layout.attr(artifact, a, "M_theta"),
+            layout.attr(artifact, a, "delta"), layout.array(artifact, f"{a}/theta0"))
 
 
-def from_artifact(artifact: Artifact) -> AdaptiveHinfLaw:
+def adaptive_hinf_law(artifact: Artifact) -> AdaptiveHinfLaw:
     """The law (4.6)–(4.7) of an ``adaptive_hinf`` artifact, every value validated."""
-    design = stored_design(artifact)
-    S, M_theta, delta, theta0 = stored_region(artifact, "S", design.robot.parameter_vector().size)
+    layout = LAYOUTS["adaptive_hinf"]
+    design = stored_design(artifact, layout)
+    S, M_theta, delta, theta0 = stored_region(artifact, layout, "S")
     with refused_values("/problem/adaptation"):
         return AdaptiveHinfLaw(design.robot, design.T0, design.R, S, M_theta, delta, design.dt,
                                theta0)

@@ -33,9 +33,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from runtime.artifact import Artifact, Group
+from runtime.artifact import Artifact
 from runtime.errors import ArtifactError
 from runtime.laws.base import Measurement
+from runtime.layout import Layout
+from runtime.layouts import LAYOUTS
 from runtime.robots import PlanarArm
 from runtime.stored import robot_from_group
 
@@ -190,21 +192,6 @@ def refused_values(where: str):
         raise ArtifactError(f"{where}: {exc}") from None
 
 
-def number_attr(artifact: Artifact, path: str, name: str, *, positive: bool = False,
-                nonnegative: bool = False) -> float:
-    """The finite numeric attribute ``name`` of the group at ``path``; ArtifactError otherwise."""
-    group = artifact.root.get(path)
-    value = group.attrs.get(name) if isinstance(group, Group) else None
-    if value is None or isinstance(value, (str, tuple)) or np.ndim(value) != 0 \
-            or np.asarray(value).dtype.kind not in "fiu":
-        raise ArtifactError(f"/{path} has no numeric attribute '{name}'")
-    value = float(value)
-    if not np.isfinite(value) or (positive and value <= 0) or (nonnegative and value < 0):
-        bound = " > 0" if positive else " >= 0" if nonnegative else ""
-        raise ArtifactError(f"/{path} attribute {name} = {value!r} must be finite{bound}")
-    return value
-
-
 @dataclass(frozen=True)
 class StoredDesign:
     """What every game-theory artifact holds for its law: model, T0, R and control period.
@@ -227,21 +214,28 @@ class StoredDesign:
     dt: float
 
 
-def stored_design(artifact: Artifact) -> StoredDesign:
+def stored_design(artifact: Artifact, layout: Layout) -> StoredDesign:
     """The validated design of a ``game_hinf``, ``game_mixed``, ``adaptive_hinf`` or
-    ``neural_hinf`` artifact (see ``docs/artifact-format.md``)."""
+    ``neural_hinf`` artifact, checked against that kind's ``layout``."""
+    layout.check(artifact.root)
     robot = robot_from_group(artifact.root.get("problem/robot"))
-    n = robot.n
-    T0 = artifact.array("solution/T0", (2 * n, 2 * n))
-    R = artifact.array("solution/R", (n, n))
-    dt = number_attr(artifact, "solution", "dt", positive=True)
+    T0 = layout.array(artifact, "solution/T0")
+    R = layout.array(artifact, "solution/R")
     with refused_values("/solution"):
-        ErrorTransform(T0, n)
-        positive_definite("R", R, n)
-    return StoredDesign(robot, T0, R, dt)
+        ErrorTransform(T0, robot.n)
+        positive_definite("R", R, robot.n)
+    return StoredDesign(robot, T0, R, layout.attr(artifact, "solution", "dt"))
 
 
-def from_artifact(artifact: Artifact) -> GameHinfLaw:
-    """The law (3.7)–(3.8) of a ``game_hinf`` or ``game_mixed`` artifact."""
-    design = stored_design(artifact)
+def _law(design: StoredDesign) -> GameHinfLaw:
     return GameHinfLaw(design.robot, design.T0, design.R, design.dt)
+
+
+def game_hinf_law(artifact: Artifact) -> GameHinfLaw:
+    """The law (3.7)–(3.8) of a ``game_hinf`` artifact."""
+    return _law(stored_design(artifact, LAYOUTS["game_hinf"]))
+
+
+def game_mixed_law(artifact: Artifact) -> GameHinfLaw:
+    """The law (3.7)–(3.8) of a ``game_mixed`` artifact (T0 of (3.23), R of (3.26))."""
+    return _law(stored_design(artifact, LAYOUTS["game_mixed"]))

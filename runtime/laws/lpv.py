@@ -30,25 +30,22 @@ Where ρ comes from:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
 import numpy as np
 
-from runtime.artifact import Artifact, Group
+from runtime.artifact import Artifact
 from runtime.errors import ArtifactError, ExpressionError
 from runtime.laws.base import Measurement
-from runtime.laws.game import number_attr, positive_period
+from runtime.laws.game import positive_period
+from runtime.layout import Layout
+from runtime.layouts import LAYOUTS, LPV_STACKS
 from runtime.lpv_formulas import (ControllerHat, LPVController, combine, of_constant_terms,
                                   of_controller_at, of_controller_point, quasi_lpv_a, sf_gain,
                                   state_feedback_form)
 from runtime.lpv_plant import ExpressionBasis, ExpressionPlant, QuasiLPVPlant
 from runtime.stored import robot_from_group
-
-#: Plant matrices of each kind, in the book's names (Eqs. 3.29 and 3.34).
-PLANT_KEYS = {"lpv_sf": ("A", "B1", "B2", "C1", "C2"),
-              "lpv_of": ("A", "B1", "B2", "C1", "C2", "D11", "D12", "D21")}
-
 
 # ---------------------------------------------------------------------------- the laws
 
@@ -252,73 +249,49 @@ class StoredLPV:
     ``Y``, ``basis_y``, ``input_scaling``, ``output_scaling`` are ``None`` for ``lpv_sf``.
     """
 
-    kind: str
     names: tuple[str, ...]
     grid: np.ndarray
     rate_bounds: np.ndarray
     plant: object
     basis: ExpressionBasis
-    basis_y: ExpressionBasis | None
     X: np.ndarray
-    Y: np.ndarray | None
     state_scaling: np.ndarray
-    input_scaling: np.ndarray | None
-    output_scaling: np.ndarray | None
     gamma: float
     gamma_opt: float
     backoff: float
-    hat: ControllerHat | None
     dt: float
+    basis_y: ExpressionBasis | None = None
+    Y: np.ndarray | None = None
+    input_scaling: np.ndarray | None = None
+    output_scaling: np.ndarray | None = None
+    hat: ControllerHat | None = None
 
 
-def strings(artifact: Artifact, path: str, count: int | None = None) -> tuple[str, ...]:
-    """The string dataset at ``path`` (``count`` entries if given); ArtifactError otherwise."""
-    value = artifact.root.get(path)
-    if isinstance(value, str):
-        value = (value,)
-    if not isinstance(value, tuple) or not all(isinstance(v, str) for v in value) \
-            or (count is not None and len(value) != count):
-        want = f"{count} strings" if count is not None else "strings"
-        raise ArtifactError(f"/{path} must hold {want}")
-    return value
-
-
-def _shape_attr(artifact: Artifact, path: str, name: str, size: int) -> tuple[int, ...]:
-    group = artifact.root.get(path)
-    value = group.attrs.get(name) if isinstance(group, Group) else None
-    arr = np.asarray(value) if value is not None else np.zeros(0)
-    if arr.dtype.kind not in "iu" or arr.shape != (size,) or np.any(arr < 1):
-        raise ArtifactError(f"/{path} attribute {name} must be {size} positive integers")
-    return tuple(int(v) for v in arr)
-
-
-def _basis(artifact: Artifact, which: str, names: tuple[str, ...]) -> ExpressionBasis:
-    texts = strings(artifact, f"solution/{which}")
-    M, m = _shape_attr(artifact, "solution", f"{which}_grad_shape", 2)
+def _basis(artifact: Artifact, layout: Layout, which: str, names: tuple[str, ...]) -> ExpressionBasis:
+    texts = layout.strings(artifact, f"solution/{which}")
+    M, m = (int(v) for v in layout.attr(artifact, "solution", f"{which}_grad_shape"))
     if M != len(texts) or m != len(names):
         raise ArtifactError(f"/solution attribute {which}_grad_shape must be [{len(texts)}, "
                             f"{len(names)}]")
-    grads = strings(artifact, f"solution/{which}_grad", M * m)
+    grads = layout.strings(artifact, f"solution/{which}_grad")
     try:
         return ExpressionBasis(texts, names, [grads[i * m:(i + 1) * m] for i in range(M)])
     except ExpressionError as exc:
         raise ArtifactError(f"/solution/{which}: {exc}") from None
 
 
-def _plant(artifact: Artifact, kind: str, names: tuple[str, ...]):
-    root = artifact.root
-    if root.has("problem/quasi_lpv"):
-        robot = robot_from_group(root.get("problem/robot"))
-        n = robot.n
-        rho_states = root.get("problem/quasi_lpv/rho_states")
-        if not isinstance(rho_states, np.ndarray) or rho_states.dtype.kind not in "iu" \
-                or rho_states.shape != (len(names),):
-            raise ArtifactError(f"/problem/quasi_lpv/rho_states must be {len(names)} integers")
-        if kind == "lpv_of" and np.any(rho_states >= n):
+def _plant(artifact: Artifact, layout: Layout, names: tuple[str, ...], output_feedback: bool):
+    """The robot-derived or the explicit-expression plant model of an LPV artifact."""
+    if artifact.root.has("problem/quasi_lpv"):
+        robot = robot_from_group(artifact.root.get("problem/robot"))
+        rho_states = layout.array(artifact, "problem/quasi_lpv/rho_states")
+        if output_feedback and np.any(rho_states >= robot.n):
             raise ArtifactError("output feedback schedules on position errors only")
         try:
-            plant = QuasiLPVPlant(robot, rho_states, artifact.array("problem/quasi_lpv/reference", (n,)),
-                                  artifact.array("problem/quasi_lpv/velocity", (n,)), kind == "lpv_of")
+            plant = QuasiLPVPlant(robot, rho_states,
+                                  layout.array(artifact, "problem/quasi_lpv/reference"),
+                                  layout.array(artifact, "problem/quasi_lpv/velocity"),
+                                  output_feedback)
         except ValueError as exc:
             raise ArtifactError(f"/problem/quasi_lpv: {exc}") from None
         if plant.names != names:
@@ -326,60 +299,61 @@ def _plant(artifact: Artifact, kind: str, names: tuple[str, ...]):
                                 f"error states {list(plant.names)}")
         return plant
     matrices = {}
-    for key in PLANT_KEYS[kind]:
-        path = f"problem/plant_expressions/{key}"
-        rows, cols = _shape_attr(artifact, "problem/plant_expressions", f"{key}_shape", 2)
-        matrices[key] = (rows, cols, strings(artifact, path, rows * cols))
+    for key in LPV_STACKS[layout.kind]:
+        rows, cols = (int(v) for v in layout.attr(artifact, "problem/plant_expressions",
+                                                  f"{key}_shape"))
+        texts = layout.strings(artifact, f"problem/plant_expressions/{key}")
+        if len(texts) != rows * cols:
+            raise ArtifactError(f"/problem/plant_expressions/{key} must hold {rows * cols} "
+                                f"strings ({key}_shape = [{rows}, {cols}])")
+        matrices[key] = (rows, cols, texts)
     try:
         return ExpressionPlant(names, matrices)
     except ExpressionError as exc:
         raise ArtifactError(f"/problem/plant_expressions: {exc}") from None
 
 
-def stored_lpv(artifact: Artifact) -> StoredLPV:
-    """Read and validate an ``lpv_sf`` or ``lpv_of`` artifact."""
-    kind = artifact.kind
-    if kind not in PLANT_KEYS:
-        raise ArtifactError(f"kind '{kind}' is not an LPV kind")
-    grid = artifact.array("problem/rho", (None, None))
-    names = strings(artifact, "problem/rho_names", grid.shape[1])
-    rates = artifact.array("problem/rate_bounds", (len(names), 2))
-    plant = _plant(artifact, kind, names)
-    basis = _basis(artifact, "basis", names)
-    X = artifact.array("solution/X", (len(basis.functions), None, None))
-    n = X.shape[1]
-    if X.shape[2] != n:
-        raise ArtifactError(f"/solution/X has shape {X.shape}, expected (M, n, n)")
-    d = artifact.array("solution/state_scaling", (n,))
-    gamma = number_attr(artifact, "solution", "gamma", positive=True)
-    gamma_opt = number_attr(artifact, "solution", "gamma_opt", positive=True)
-    backoff = number_attr(artifact, "solution", "backoff", positive=True)
-    dt = number_attr(artifact, "solution", "dt", positive=True)
-    if np.any(d <= 0):
-        raise ArtifactError("/solution/state_scaling must be positive")
-    if kind == "lpv_sf":
-        return StoredLPV(kind, names, grid, rates, plant, basis, None, X, None, d, None, None,
-                         gamma, gamma_opt, backoff, None, dt)
-    basis_y = _basis(artifact, "basis_y", names)
-    Y = artifact.array("solution/Y", (len(basis_y.functions), n, n))
-    probe = plant(grid[:1])
-    nu, ny = probe["B2"].shape[2], probe["C2"].shape[1]
-    su = artifact.array("solution/input_scaling", (nu,))
-    sy = artifact.array("solution/output_scaling", (ny,))
+def _stored(artifact: Artifact, layout: Layout, output_feedback: bool) -> StoredLPV:
+    """What ``lpv_sf`` and ``lpv_of`` artifacts share, checked against ``layout``."""
+    layout.check(artifact.root)
+    names = layout.strings(artifact, "problem/rho_names")
+    return StoredLPV(names, layout.array(artifact, "problem/rho"),
+                     layout.array(artifact, "problem/rate_bounds"),
+                     _plant(artifact, layout, names, output_feedback),
+                     _basis(artifact, layout, "basis", names),
+                     layout.array(artifact, "solution/X"),
+                     layout.array(artifact, "solution/state_scaling"),
+                     *(layout.attr(artifact, "solution", k)
+                       for k in ("gamma", "gamma_opt", "backoff", "dt")))
+
+
+def stored_lpv_sf(artifact: Artifact) -> StoredLPV:
+    """Read and validate an ``lpv_sf`` artifact."""
+    return _stored(artifact, LAYOUTS["lpv_sf"], False)
+
+
+def stored_lpv_of(artifact: Artifact) -> StoredLPV:
+    """Read and validate an ``lpv_of`` artifact: the shared part, Y(ρ), the scalings and, for
+    the constant-hat variant, Â_K, B̂_K, Ĉ_K, D_K."""
+    layout = LAYOUTS["lpv_of"]
+    s = _stored(artifact, layout, True)
     hat = None
-    if artifact.root.has("solution/hat"):
-        hat = ControllerHat(artifact.array("solution/hat/A", (n, n)),
-                            artifact.array("solution/hat/B", (n, ny)),
-                            artifact.array("solution/hat/C", (nu, n)),
-                            artifact.array("solution/hat/D", (nu, ny)))
-    return StoredLPV(kind, names, grid, rates, plant, basis, basis_y, X, Y, d, su, sy, gamma,
-                     gamma_opt, backoff, hat, dt)
+    if layout.attr(artifact, "problem/synthesis", "constant_hat"):
+        hat = ControllerHat(*(layout.array(artifact, f"solution/hat/{m}") for m in "ABCD"))
+    return replace(s, basis_y=_basis(artifact, layout, "basis_y", s.names),
+                   Y=layout.array(artifact, "solution/Y"),
+                   input_scaling=layout.array(artifact, "solution/input_scaling"),
+                   output_scaling=layout.array(artifact, "solution/output_scaling"), hat=hat)
 
 
-def from_artifact(artifact: Artifact):
-    """The law of an ``lpv_sf`` or ``lpv_of`` artifact."""
-    s = stored_lpv(artifact)
-    if s.kind == "lpv_sf":
-        return LPVStateFeedbackLaw(s.plant, s.basis, s.X, s.state_scaling, s.dt)
+def lpv_sf_law(artifact: Artifact) -> LPVStateFeedbackLaw:
+    """The law u = F(ρ) x of an ``lpv_sf`` artifact."""
+    s = stored_lpv_sf(artifact)
+    return LPVStateFeedbackLaw(s.plant, s.basis, s.X, s.state_scaling, s.dt)
+
+
+def lpv_of_law(artifact: Artifact) -> LPVOutputFeedbackLaw:
+    """The controller (3.35) of an ``lpv_of`` artifact."""
+    s = stored_lpv_of(artifact)
     return LPVOutputFeedbackLaw(s.plant, s.basis, s.basis_y, s.X, s.Y, s.state_scaling,
                                 s.input_scaling, s.output_scaling, s.gamma, s.hat, s.dt)

@@ -7,6 +7,8 @@ import numpy as np
 from runtime.artifact import Artifact
 from runtime.errors import ArtifactError
 from runtime.laws.base import Measurement
+from runtime.layout import Layout
+from runtime.layouts import LAYOUTS
 from runtime.stored import robot_from_group
 
 
@@ -52,34 +54,35 @@ class ComputedTorqueLaw:
         return self.robot.mass_matrix(m.q) @ accel + self.robot.bias_torque(m.q, m.qd)
 
 
-def discrete_controller(artifact: Artifact) -> DiscreteLTI:
-    """The discrete realization /solution/Kd, shape-checked against the plant partition."""
-    nmeas = int(artifact.root.get("problem/P").attrs["nmeas"])
-    ncon = int(artifact.root.get("problem/P").attrs["ncon"])
-    A = artifact.array("solution/Kd/A", (None, None))
-    nk = A.shape[0]
-    if A.shape != (nk, nk):
-        raise ArtifactError(f"/solution/Kd/A has shape {A.shape}, expected square")
-    B = artifact.array("solution/Kd/B", (nk, nmeas))
-    C = artifact.array("solution/Kd/C", (ncon, nk))
-    D = artifact.array("solution/Kd/D", (ncon, nmeas))
-    dt = float(artifact.root.get("solution/Kd").attrs.get("dt", np.nan))
-    if not (np.isfinite(dt) and dt > 0):
-        raise ArtifactError("/solution/Kd attribute dt must be a positive number")
-    return DiscreteLTI(A, B, C, D, dt)
+def discrete_controller(artifact: Artifact, layout: Layout) -> DiscreteLTI:
+    """The discrete realization /solution/Kd (shapes checked by ``layout``)."""
+    return DiscreteLTI(*(layout.array(artifact, f"solution/Kd/{m}") for m in "ABCD"),
+                       layout.attr(artifact, "solution/Kd", "dt"))
 
 
-def from_artifact(artifact: Artifact):
-    """The runtime law of an ``hinf``/``h2`` artifact: computed torque when it has a robot."""
-    outer = discrete_controller(artifact)
+def stored_law(artifact: Artifact, layout: Layout):
+    """The discrete controller of an ``hinf``/``h2`` artifact of ``layout``, inside the
+    computed-torque loop (2.3)–(2.4) when the artifact has one."""
+    layout.check(artifact.root)
+    outer = discrete_controller(artifact, layout)
     if not artifact.root.has("problem/computed_torque"):
         return outer
-    group = artifact.root.get("problem/computed_torque")
     robot = robot_from_group(artifact.root.get("problem/robot"))
     n = robot.n
-    Kp = artifact.array("problem/computed_torque/Kp", (n, n))
-    Kd = artifact.array("problem/computed_torque/Kd", (n, n))
     if outer.B.shape[1] != n or outer.C.shape[0] != n:
         raise ArtifactError(f"outer-loop controller is {outer.C.shape[0]}x{outer.B.shape[1]}, "
                             f"expected {n}x{n} for a {n}-joint robot")
-    return ComputedTorqueLaw(robot, Kp, Kd, float(group.attrs["output_scale"]), outer)
+    return ComputedTorqueLaw(robot, layout.array(artifact, "problem/computed_torque/Kp"),
+                             layout.array(artifact, "problem/computed_torque/Kd"),
+                             layout.attr(artifact, "problem/computed_torque", "output_scale"),
+                             outer)
+
+
+def hinf_law(artifact: Artifact):
+    """The runtime law of an ``hinf`` artifact (:func:`stored_law`)."""
+    return stored_law(artifact, LAYOUTS["hinf"])
+
+
+def h2_law(artifact: Artifact):
+    """The runtime law of an ``h2`` artifact (:func:`stored_law`)."""
+    return stored_law(artifact, LAYOUTS["h2"])

@@ -37,8 +37,9 @@ from runtime.artifact import Artifact
 from runtime.laws.adaptive import (check_region, clip_to_ball, initial_estimate, projection,
                                    stored_region)
 from runtime.laws.base import Measurement
-from runtime.laws.game import (ErrorTransform, number_attr, positive_definite, positive_period,
-                               refused_values, stored_design)
+from runtime.laws.game import (ErrorTransform, positive_definite, positive_period, refused_values,
+                               stored_design)
+from runtime.layouts import LAYOUTS
 from runtime.robots import PlanarArm
 
 
@@ -223,16 +224,15 @@ class NeuralHinfLaw:
         return out.torque
 
 
-def from_artifact(artifact: Artifact) -> NeuralHinfLaw:
+def neural_hinf_law(artifact: Artifact) -> NeuralHinfLaw:
     """The law (4.10) of a ``neural_hinf`` artifact, every value validated."""
-    design = stored_design(artifact)
-    n = design.robot.n
-    weights = artifact.array("problem/network/weights", (n, None, 5 * n))
-    biases = artifact.array("problem/network/biases", (n, weights.shape[1]))
-    vsc_gain = number_attr(artifact, "problem/network", "vsc_gain", nonnegative=True)
+    layout = LAYOUTS["neural_hinf"]
+    design = stored_design(artifact, layout)
     with refused_values("/problem/network"):
-        layers = HiddenLayers(weights, biases)
-    Z, M_theta, delta, theta0 = stored_region(artifact, "Z", n * layers.neurons)
+        layers = HiddenLayers(layout.array(artifact, "problem/network/weights"),
+                              layout.array(artifact, "problem/network/biases"))
+    Z, M_theta, delta, theta0 = stored_region(artifact, layout, "Z")
     with refused_values("/problem/adaptation"):
         return NeuralHinfLaw(design.robot, design.T0, design.R, Z, M_theta, delta, design.dt,
-                             layers=layers, vsc_gain=vsc_gain, theta0=theta0)
+                             layers=layers, theta0=theta0,
+                             vsc_gain=layout.attr(artifact, "problem/network", "vsc_gain"))

@@ -5,7 +5,7 @@ Both learn the model mismatch Δf(x_e) of Eq. (4.3) online: ``adaptive_hinf`` th
 linear parameterization Y θ̂ (Eqs. 4.4, 4.6), ``neural_hinf`` through n tanh networks ΞΘ with
 a variable-structure term (Eqs. 4.8–4.12); both keep the estimate in the region θ̂ᵀθ̂ ≤ M_θ + δ
 by the projection (4.7).  The spec's ``game`` section is that of ``game_hinf``
-(``synth.methods.game``); ``adaptation`` holds S (or Z), M_θ, δ and θ(0); ``network`` holds
+(``synth.problems.game_design``); ``adaptation`` holds S (or Z), M_θ, δ and θ(0); ``network`` holds
 the hidden layers.  The certificate is the H∞ design's plus the conditions of the update law
 (:func:`synth.verify.game.certify_adaptation`).
 """
@@ -18,18 +18,17 @@ import numpy as np
 
 from runtime.artifact import Artifact, Group
 from runtime.laws.adaptive import stored_region
-from runtime.laws.game import number_attr
 from runtime.laws.neural import book_hidden_layers
+from runtime.layout import Layout
+from runtime.layouts import LAYOUTS
 from synth.errors import SynthesisError
-from synth.methods import game
-from synth.methods.game import GameProblem, GameSolution
+from synth.problems.game_design import (GameProblem, GameSolution, certify_hinf, load_hinf,
+                                        numerically_sound, read_header, read_hinf_weights,
+                                        read_symmetric, solve_hinf, store_hinf, summary_hinf)
 from synth.scenario_spec import read_controller_period, read_simulation
 from synth.spec import Section, Spec
 from synth.verify import Certificate
 from synth.verify.game import SCALAR_TOL, certify_adaptation, scalar_deviation
-
-#: The adaptation weight each kind names after the book: S (Sect. 4.2), Z (Sect. 4.3).
-GAIN = {"adaptive_hinf": "S", "neural_hinf": "Z"}
 
 
 @dataclass(frozen=True)
@@ -73,9 +72,8 @@ class Network:
 
 @dataclass(frozen=True)
 class AdaptiveProblem:
-    """An adaptive law: its H∞ design problem (kind ``game_hinf``) and the update law."""
+    """An adaptive law: its H∞ design problem (that of ``game_hinf``) and the update law."""
 
-    kind: str
     design: GameProblem
     adaptation: Adaptation
     network: Network | None
@@ -85,24 +83,34 @@ class AdaptiveProblem:
         return self.design.simulation
 
 
-def read_problem(spec: Spec) -> AdaptiveProblem:
-    """Spec schema of ``adaptive_hinf`` and ``neural_hinf`` (``docs/specs.md``)."""
+def _read(spec: Spec, gain: str, read_network) -> AdaptiveProblem:
+    """The H∞ design, the networks by ``read_network`` (robot, n) -> Network or None, and
+    ``adaptation`` with its weight named ``gain``."""
     root = spec.root
-    kind, robot = game.read_header(root)
-    weights = game.read_hinf_weights(root.section("game"), robot.n)
-    network = _read_network(root.section("network", optional=True), robot.n) \
-        if kind == "neural_hinf" else None
+    robot = read_header(root)
+    weights = read_hinf_weights(root.section("game"), robot.n)
+    network = read_network(root, robot.n)
     size = robot.parameter_vector().size if network is None else network.biases.size
-    adaptation = _read_adaptation(root.section("adaptation"), GAIN[kind], size)
+    adaptation = _read_adaptation(root.section("adaptation"), gain, size)
     simulation = read_simulation(root, robot)
     dt = read_controller_period(root, simulation)
     root.finish()
-    return AdaptiveProblem(kind, GameProblem("game_hinf", robot, weights, dt, simulation),
-                           adaptation, network)
+    return AdaptiveProblem(GameProblem(robot, weights, dt, simulation), adaptation, network)
+
+
+def read_adaptive_hinf(spec: Spec) -> AdaptiveProblem:
+    """Spec schema of ``adaptive_hinf`` (``docs/specs.md``): ``game`` and ``adaptation`` (S)."""
+    return _read(spec, "S", lambda root, n: None)
+
+
+def read_neural_hinf(spec: Spec) -> AdaptiveProblem:
+    """Spec schema of ``neural_hinf`` (``docs/specs.md``): ``game``, ``network`` and
+    ``adaptation`` (Z)."""
+    return _read(spec, "Z", lambda root, n: _read_network(root.section("network", optional=True), n))
 
 
 def _read_adaptation(section: Section, gain: str, size: int) -> Adaptation:
-    weight = game.read_symmetric(section, gain, size)
+    weight = read_symmetric(section, gain, size)
     M_theta = section.number("M_theta", min=0.0, strict_min=True)
     delta = section.number("delta", min=0.0, strict_min=True)
     theta0 = section.vector("theta0", size, np.zeros(size))
@@ -150,11 +158,12 @@ def _read_biases(section: Section, n: int, neurons: int) -> np.ndarray:
     return np.array(np.broadcast_to(section.vector("biases", neurons), (n, neurons)))
 
 
-def solve(problem: AdaptiveProblem) -> GameSolution:
-    """The H∞ design (Sect. 3.3.1), after the update law's own conditions."""
-    solution = game.solve_hinf(problem.design.weights)
-    a, gain = problem.adaptation, GAIN[problem.kind]
-    with game.numerically_sound(f"the eigenvalues of {gain}"):
+def _solve(problem: AdaptiveProblem, gain: str) -> GameSolution:
+    """The H∞ design (Sect. 3.3.1), after the update law's own conditions (``gain`` > 0,
+    θ(0) in the region of Eq. (4.7), T12 = t I)."""
+    solution = solve_hinf(problem.design.weights)
+    a = problem.adaptation
+    with numerically_sound(f"the eigenvalues of {gain}"):
         smallest = float(np.linalg.eigvalsh(a.weight)[0])
     if smallest <= 0:
         raise SynthesisError(f"{gain} > 0 fails (Sect. 4.2): λmin({gain}) = {smallest:.4g}; "
@@ -173,49 +182,92 @@ def solve(problem: AdaptiveProblem) -> GameSolution:
     return solution
 
 
-def certify(problem: AdaptiveProblem, solution: GameSolution) -> Certificate:
-    cert = game.certify_hinf(problem.design.weights, solution)
+def solve_adaptive_hinf(problem: AdaptiveProblem) -> GameSolution:
+    """The H∞ design under the conditions of the update law (4.6)–(4.7) with weight S."""
+    return _solve(problem, "S")
+
+
+def solve_neural_hinf(problem: AdaptiveProblem) -> GameSolution:
+    """The H∞ design under the conditions of the update law (4.10) with weight Z."""
+    return _solve(problem, "Z")
+
+
+def _certify(problem: AdaptiveProblem, solution: GameSolution, gain: str) -> Certificate:
+    cert = certify_hinf(problem.design.weights, solution)
     a = problem.adaptation
-    certify_adaptation(cert, GAIN[problem.kind], a.weight, a.M_theta, a.delta, a.theta0,
-                       solution.T0)
-    if problem.network is not None:
-        cert.figures["vsc_gain"] = problem.network.vsc_gain
-        cert.checks["vsc_gain_nonnegative"] = problem.network.vsc_gain >= 0
+    certify_adaptation(cert, gain, a.weight, a.M_theta, a.delta, a.theta0, solution.T0)
     return cert
 
 
-def store(problem: AdaptiveProblem, solution: GameSolution, root: Group) -> None:
-    game.store(problem.design, solution, root)
+def certify_adaptive_hinf(problem: AdaptiveProblem, solution: GameSolution) -> Certificate:
+    """The H∞ design's certificate and the conditions of the update law (4.6)–(4.7)."""
+    return _certify(problem, solution, "S")
+
+
+def certify_neural_hinf(problem: AdaptiveProblem, solution: GameSolution) -> Certificate:
+    """The H∞ design's certificate, the conditions of (4.10) and c ≥ 0 of Eq. (4.12)."""
+    cert = _certify(problem, solution, "Z")
+    cert.figures["vsc_gain"] = problem.network.vsc_gain
+    cert.checks["vsc_gain_nonnegative"] = problem.network.vsc_gain >= 0
+    return cert
+
+
+def _store(problem: AdaptiveProblem, solution: GameSolution, root: Group, gain: str) -> Group:
+    """The H∞ design and /problem/adaptation; returns the adaptation group."""
+    store_hinf(problem.design, solution, root)
     a = problem.adaptation
     adaptation = Group({"M_theta": a.M_theta, "delta": a.delta},
-                       {GAIN[problem.kind]: a.weight, "theta0": a.theta0})
-    if problem.network is None:
-        adaptation.items["parameter_names"] = problem.design.robot.parameter_names
-    else:
-        net = problem.network
-        root.group("problem").items["network"] = Group(
-            {"vsc_gain": net.vsc_gain}, {"weights": net.weights, "biases": net.biases})
+                       {gain: a.weight, "theta0": a.theta0})
     root.group("problem").items["adaptation"] = adaptation
+    return adaptation
 
 
-def load(artifact: Artifact) -> tuple[AdaptiveProblem, GameSolution]:
-    """Problem and solution back from an artifact, shape-checked, for ``synth verify``."""
-    design, solution = game.load(artifact)
-    n = design.robot.n
-    network = None
-    if artifact.kind == "neural_hinf":
-        weights = artifact.array("problem/network/weights", (n, None, 5 * n))
-        network = Network(weights, artifact.array("problem/network/biases", (n, weights.shape[1])),
-                          number_attr(artifact, "problem/network", "vsc_gain"))
-    size = design.robot.parameter_vector().size if network is None else network.biases.size
-    weight, M_theta, delta, theta0 = stored_region(artifact, GAIN[artifact.kind], size)
-    return (AdaptiveProblem(artifact.kind, design, Adaptation(weight, M_theta, delta, theta0),
-                            network), solution)
+def store_adaptive_hinf(problem: AdaptiveProblem, solution: GameSolution, root: Group) -> None:
+    """The H∞ design, S, the region of (4.7), θ(0) and the names of θ's entries."""
+    adaptation = _store(problem, solution, root, "S")
+    adaptation.items["parameter_names"] = problem.design.robot.parameter_names
 
 
-def summary(problem: AdaptiveProblem, solution: GameSolution, cert: Certificate) -> str:
+def store_neural_hinf(problem: AdaptiveProblem, solution: GameSolution, root: Group) -> None:
+    """The H∞ design, Z, the region of (4.7), Θ(0) and the hidden layers of (4.8)."""
+    _store(problem, solution, root, "Z")
+    net = problem.network
+    root.group("problem").items["network"] = Group(
+        {"vsc_gain": net.vsc_gain}, {"weights": net.weights, "biases": net.biases})
+
+
+def _load(artifact: Artifact, layout: Layout, gain: str, network: Network | None):
+    design, solution = load_hinf(artifact, layout)
+    region = Adaptation(*stored_region(artifact, layout, gain))
+    return AdaptiveProblem(design, region, network), solution
+
+
+def load_adaptive_hinf(artifact: Artifact) -> tuple[AdaptiveProblem, GameSolution]:
+    """Problem and solution back from an ``adaptive_hinf`` artifact, for ``synth verify``."""
+    return _load(artifact, LAYOUTS["adaptive_hinf"], "S", None)
+
+
+def load_neural_hinf(artifact: Artifact) -> tuple[AdaptiveProblem, GameSolution]:
+    """Problem and solution back from a ``neural_hinf`` artifact, for ``synth verify``."""
+    layout = LAYOUTS["neural_hinf"]
+    net = "problem/network"
+    network = Network(layout.array(artifact, f"{net}/weights"),
+                      layout.array(artifact, f"{net}/biases"),
+                      layout.attr(artifact, net, "vsc_gain"))
+    return _load(artifact, layout, "Z", network)
+
+
+def summary_adaptive_hinf(problem: AdaptiveProblem, solution: GameSolution,
+                          cert: Certificate) -> str:
+    """The H∞ design's line, the number of adapted parameters and the region of (4.7)."""
     a = problem.adaptation
-    law = (f"{a.theta0.size} adapted parameters" if problem.network is None else
-           f"{problem.network.biases.shape[1]} neurons x {problem.design.robot.n} networks")
-    return (f"{game.summary(problem.design, solution, cert)}; {law}, "
+    return (f"{summary_hinf(solution, cert)}; {a.theta0.size} adapted parameters, "
             f"region theta'theta <= {a.M_theta + a.delta:.4g}")
+
+
+def summary_neural_hinf(problem: AdaptiveProblem, solution: GameSolution,
+                        cert: Certificate) -> str:
+    """The H∞ design's line, the size of the networks and the region of (4.7)."""
+    a = problem.adaptation
+    return (f"{summary_hinf(solution, cert)}; {problem.network.biases.shape[1]} neurons x "
+            f"{problem.design.robot.n} networks, region theta'theta <= {a.M_theta + a.delta:.4g}")

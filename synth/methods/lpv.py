@@ -25,16 +25,16 @@ import numpy as np
 
 from runtime.artifact import Artifact, Group
 from runtime.errors import ExpressionError
-from runtime.laws.lpv import PLANT_KEYS, stored_lpv
+from runtime.laws.lpv import StoredLPV, stored_lpv_of, stored_lpv_sf
+from runtime.layouts import LAYOUTS, LPV_STACKS
 from runtime.lpv_formulas import state_feedback_form
 from runtime.lpv_plant import ExpressionBasis, ExpressionPlant, QuasiLPVPlant
 from runtime.stored import robot_to_group
 from synth.lpv import (LPVCertificate, LPVOutputFeedback, LPVProblem, LPVStateFeedback,
                        SolveStats, rate_vertices, refined_grid)
-from synth.methods.game import read_controller_period
 from synth.problems.quasi_lpv import quasi_lpv_problem
 from synth.robot_spec import read_robot
-from synth.scenario_spec import SimulationPlan, read_simulation
+from synth.scenario_spec import SimulationPlan, read_controller_period, read_simulation
 from synth.solvers.lmi import SOLVERS, certify_state_feedback, lpv_state_feedback
 from synth.solvers.lmi_of import (RECONSTRUCTION_SLACK, certify_output_feedback,
                                   lpv_output_feedback)
@@ -196,57 +196,56 @@ def _matrix_texts(section: Section, key: str, names: tuple[str, ...]) -> tuple[i
     return len(value), cols, texts
 
 
-def read_explicit_plant(section: Section, kind: str, names: tuple[str, ...]) -> ExpressionPlant:
-    """``plant``: A, B1, B2, C1 (and C2, D11, D12, D21 for ``lpv_of``) with expression entries."""
+def read_explicit_plant(section: Section, stacks: dict, names: tuple[str, ...]) -> ExpressionPlant:
+    """``plant``: the matrices of ``stacks`` (``runtime.layouts.LPV_STACKS``: A, B1, B2, C1, C2
+    of Eq. (3.29), and D11, D12, D21 of Eq. (3.34)) with expression entries, their sizes
+    checked against the symbolic shapes there; C2 and D11 default to zero where their size
+    is implied."""
     read = {}
-    for key in PLANT_KEYS[kind]:
+    for key in stacks:
         if key in OPTIONAL_ZERO and not section.has(key):
             section.raw(key, None)
             continue
         read[key] = _matrix_texts(section, key, names)
     section.finish()
-    n = read["A"][0]
-    nw, nu, nz = read["B1"][1], read["B2"][1], read["C1"][0]
-    zero_shape = {"C2": (nu, n) if kind == "lpv_sf" else None, "D11": (nz, nw)}
-    for key in OPTIONAL_ZERO:
-        if key in PLANT_KEYS[kind] and key not in read:
-            if zero_shape[key] is None:
+    dims = {}
+    for key, (rows, cols, _) in read.items():
+        for token, size in zip(stacks[key], (rows, cols)):
+            dims.setdefault(token, size)
+    for key, shape in stacks.items():
+        want = tuple(dims.get(token) for token in shape)
+        if key not in read:
+            if None in want:
                 raise section.error(f"missing required key '{key}'", key)
-            rows, cols = zero_shape[key]
-            read[key] = (rows, cols, ["0"] * (rows * cols))
-    shapes = {"A": (n, n), "B1": (n, nw), "B2": (n, nu), "C1": (nz, n),
-              "C2": (nu, n) if kind == "lpv_sf" else (read["C2"][0], n)}
-    if kind == "lpv_of":
-        ny = read["C2"][0]
-        shapes.update(D11=(nz, nw), D12=(nz, nu), D21=(ny, nw))
-    for key, shape in shapes.items():
-        if read[key][:2] != shape:
+            read[key] = (*want, ["0"] * (want[0] * want[1]))
+        elif read[key][:2] != want:
             raise section.error(f"has shape {read[key][0]}x{read[key][1]}", key,
-                                f"a {shape[0]}x{shape[1]} matrix")
+                                f"a {want[0]}x{want[1]} matrix")
     return ExpressionPlant(names, read)
 
 
-def _read_options(root: Section, kind: str) -> SynthesisOptions:
+def _read_options(root: Section, output_feedback: bool) -> SynthesisOptions:
     s = root.section("synthesis", optional=True)
     options = SynthesisOptions(
         backoff=s.number("backoff", 1.15, min=1.0, max=10.0),
         margin=s.number("margin", 1e-6, min=0.0, strict_min=True, max=1e-2),
-        constant_hat=s.boolean("constant_hat", False) if kind == "lpv_of" else False,
+        constant_hat=s.boolean("constant_hat", False) if output_feedback else False,
         reconstruction_slack=s.number("reconstruction_slack", RECONSTRUCTION_SLACK, min=0.0,
-                                      max=0.5) if kind == "lpv_of" else 0.0,
+                                      max=0.5) if output_feedback else 0.0,
         check_factor=s.integer("check_factor", 2, min=2, max=8),
         solver=s.string("solver", "auto", choices=SOLVERS))
     s.finish()
     return options
 
 
-def read_problem(spec: Spec) -> LPVDesignProblem:
-    """Spec schema of ``lpv_sf`` and ``lpv_of`` (``docs/specs.md``)."""
+def _read(spec: Spec, kind: str, output_feedback: bool) -> LPVDesignProblem:
+    """The schema both LPV kinds share; ``output_feedback`` adds ``basis_y``, the options of
+    ``lpv_of`` and the plant of Eq. (3.34) instead of (3.29)."""
     root = spec.root
-    kind = root.string("kind")
+    root.string("kind")
     root.string("name")
     root.raw("description", "")
-    of = kind == "lpv_of"
+    of = output_feedback
     from_robot = root.has("robot")
     params = read_scheduling(root, "deg" if from_robot else "none")
     names = tuple(p.name for p in params)
@@ -269,13 +268,13 @@ def read_problem(spec: Spec) -> LPVDesignProblem:
         simulation = read_simulation(root, robot)
         dt = read_controller_period(root, simulation)
     else:
-        model = read_explicit_plant(root.section("plant"), kind, names)
+        model = read_explicit_plant(root.section("plant"), LPV_STACKS[kind], names)
         plant = model if of else (lambda pts: state_feedback_form(model(pts)))
         lpv = LPVProblem(names, grid, rates, plant, basis, basis_y)
         ctrl = root.section("controller", optional=True)
         dt = ctrl.number("dt", 1e-3, min=0.0, strict_min=True, max=1.0, unit="s")
         ctrl.finish()
-    options = _read_options(root, kind)
+    options = _read_options(root, of)
     root.finish()
     active = np.any(lpv.basis_at(grid)[1] != 0, axis=(0, 1))
     if of:
@@ -287,56 +286,60 @@ def read_problem(spec: Spec) -> LPVDesignProblem:
     return LPVDesignProblem(kind, lpv, model, options, dt, simulation)
 
 
+def read_lpv_sf(spec: Spec) -> LPVDesignProblem:
+    """Spec schema of ``lpv_sf`` (``docs/specs.md``): the plant of Eq. (3.29)."""
+    return _read(spec, "lpv_sf", output_feedback=False)
+
+
+def read_lpv_of(spec: Spec) -> LPVDesignProblem:
+    """Spec schema of ``lpv_of`` (``docs/specs.md``): the plant of Eq. (3.34), ``basis_y``."""
+    return _read(spec, "lpv_of", output_feedback=True)
+
+
 # ---------------------------------------------------------------------------- solution
 
 def _progress(message: str) -> None:
     print(f"  {message}", file=sys.stderr, flush=True)
 
 
-def solve(problem: LPVDesignProblem) -> LPVStateFeedback | LPVOutputFeedback:
-    """Eq. (3.33) for ``lpv_sf``; Eqs. (3.36)–(3.38) (or the constant-hat variant) for ``lpv_of``.
-
-    Prints one stderr line per phase (grid size, then assembly and solver timings).
-    """
-    o, lpv = problem.options, problem.lpv
+def _solved(problem: LPVDesignProblem, design):
+    """``design()`` with one stderr line before (grid size) and one after (assembly and solver
+    timings)."""
+    lpv = problem.lpv
     _progress(f"{problem.kind}: {lpv.grid.shape[0]} grid points x rate vertices, "
               f"{lpv.m} parameter(s), assembling and solving ...")
     t0 = time.perf_counter()
-    if problem.kind == "lpv_sf":
-        design = lpv_state_feedback(lpv, backoff=o.backoff, margin=o.margin, certify=False,
-                                    solver=o.solver, progress=_progress)
-    else:
-        design = lpv_output_feedback(lpv, backoff=o.backoff, margin=o.margin,
-                                     constant_hat=o.constant_hat,
-                                     reconstruction_slack=o.reconstruction_slack, certify=False,
-                                     solver=o.solver, progress=_progress)
-    s = design.stats
+    solution = design()
+    s = solution.stats
     _progress(f"{problem.kind}: {s.n_lmis} LMIs, {s.n_vars} variables; assembly {s.assembly_s:.2f} s, "
               f"compile {s.compile_s:.2f} s, solve {s.solve_s:.2f} s, total "
-              f"{time.perf_counter() - t0:.2f} s; gamma_opt = {design.gamma_opt:.4f}, "
-              f"gamma = {design.gamma:.4f}")
-    return design
+              f"{time.perf_counter() - t0:.2f} s; gamma_opt = {solution.gamma_opt:.4f}, "
+              f"gamma = {solution.gamma:.4f}")
+    return solution
 
 
-def certify(problem: LPVDesignProblem, solution) -> Certificate:
-    """The closed-loop re-check on the grid ``check_factor`` times finer than the solve grid.
+def solve_lpv_sf(problem: LPVDesignProblem) -> LPVStateFeedback:
+    """The state-feedback LMIs of Eq. (3.33) on the grid."""
+    o = problem.options
+    return _solved(problem, lambda: lpv_state_feedback(
+        problem.lpv, backoff=o.backoff, margin=o.margin, certify=False, solver=o.solver,
+        progress=_progress))
 
-    For ``lpv_of`` also the informational ``gamma_frozen_bound`` (no check): the largest
-    frozen-point LTI H∞ optimum over the solve grid, a lower bound on any γ the LMIs admit
-    (:func:`synth.verify.frozen_bound.frozen_gamma_bound`), attained at ``frozen_bound_point``.
-    """
-    t0 = time.perf_counter()
-    pts = refined_grid(problem.lpv.grid, problem.options.check_factor)
-    cert: LPVCertificate = (certify_state_feedback(solution, pts) if problem.kind == "lpv_sf"
-                            else certify_output_feedback(solution, pts))
-    figures, arrays, notes = {}, {}, []
-    if problem.kind == "lpv_of":
-        bound = frozen_gamma_bound(problem.lpv)
-        figures["gamma_frozen_bound"] = bound.gamma
-        arrays["frozen_bound_point"] = bound.point
-        notes += list(bound.skipped)
-        if not bound.rate_box_has_zero:
-            notes.append("gamma_frozen_bound does not bound gamma: the rate box excludes 0")
+
+def solve_lpv_of(problem: LPVDesignProblem) -> LPVOutputFeedback:
+    """The output-feedback LMIs (3.36)–(3.38) (or the constant-hat variant) on the grid."""
+    o = problem.options
+    return _solved(problem, lambda: lpv_output_feedback(
+        problem.lpv, backoff=o.backoff, margin=o.margin, constant_hat=o.constant_hat,
+        reconstruction_slack=o.reconstruction_slack, certify=False, solver=o.solver,
+        progress=_progress))
+
+
+def _certificate(problem: LPVDesignProblem, cert: LPVCertificate, t0: float,
+                 figures: dict | None = None, arrays: dict | None = None,
+                 notes: list | None = None) -> Certificate:
+    """The checks and figures of a closed-loop re-check ``cert`` started at ``t0``, with a
+    kind's informational ``figures``, ``arrays`` and ``notes``."""
     _progress(f"{problem.kind}: certificate on {cert.grid_points_checked} points x "
               f"{cert.rate_vertices_checked} rate vertices in {time.perf_counter() - t0:.2f} s")
     return Certificate(
@@ -349,9 +352,34 @@ def certify(problem: LPVDesignProblem, solution) -> Certificate:
                  "max_gain_norm": cert.max_gain_norm, "max_cond_X": cert.max_cond_X,
                  "max_pole_real": cert.max_pole_real,
                  "grid_points_checked": cert.grid_points_checked,
-                 "rate_vertices_checked": cert.rate_vertices_checked, **figures},
-        arrays={"worst_point": cert.worst_point, "worst_rate": cert.worst_rate, **arrays},
-        notes=notes)
+                 "rate_vertices_checked": cert.rate_vertices_checked, **(figures or {})},
+        arrays={"worst_point": cert.worst_point, "worst_rate": cert.worst_rate, **(arrays or {})},
+        notes=notes or [])
+
+
+def certify_lpv_sf(problem: LPVDesignProblem, solution: LPVStateFeedback) -> Certificate:
+    """The closed loop re-checked on the grid ``check_factor`` times finer than the solve grid."""
+    t0 = time.perf_counter()
+    cert = certify_state_feedback(solution, refined_grid(problem.lpv.grid,
+                                                         problem.options.check_factor))
+    return _certificate(problem, cert, t0)
+
+
+def certify_lpv_of(problem: LPVDesignProblem, solution: LPVOutputFeedback) -> Certificate:
+    """The closed-loop re-check of :func:`certify_lpv_sf`'s grid, and the informational
+    ``gamma_frozen_bound`` (no check): the largest frozen-point LTI H∞ optimum over the solve
+    grid, a lower bound on any γ the LMIs admit
+    (:func:`synth.verify.frozen_bound.frozen_gamma_bound`), attained at ``frozen_bound_point``.
+    """
+    t0 = time.perf_counter()
+    cert = certify_output_feedback(solution, refined_grid(problem.lpv.grid,
+                                                          problem.options.check_factor))
+    bound = frozen_gamma_bound(problem.lpv)
+    notes = list(bound.skipped)
+    if not bound.rate_box_has_zero:
+        notes.append("gamma_frozen_bound does not bound gamma: the rate box excludes 0")
+    return _certificate(problem, cert, t0, {"gamma_frozen_bound": bound.gamma},
+                        {"frozen_bound_point": bound.point}, notes)
 
 
 # ---------------------------------------------------------------------------- artifact
@@ -362,13 +390,14 @@ def _basis_items(basis: ExpressionBasis, which: str, solution_attrs: dict) -> di
     return {which: basis.texts, f"{which}_grad": tuple(grads)}
 
 
-def store(problem: LPVDesignProblem, solution, root: Group) -> None:
-    """/problem (grid, rates, per-point plant stacks, plant model) and /solution (basis, X, ...)."""
+def _store(problem: LPVDesignProblem, solution, root: Group) -> Group:
+    """/problem (grid, rates, per-point plant stacks, plant model, options) and /solution
+    (basis, X, scalings, γ); returns the /solution group."""
     lpv, model = problem.lpv, problem.model
     stacks = model(lpv.grid)
     prob = root.group("problem")
     prob.items.update({"rho": lpv.grid, "rho_names": lpv.names, "rate_bounds": lpv.rate_bounds})
-    prob.items.update({k: np.array(stacks[k]) for k in PLANT_KEYS[problem.kind]})
+    prob.items.update({k: np.array(stacks[k]) for k in LPV_STACKS[problem.kind]})
     o = problem.options
     prob.items["synthesis"] = Group({"backoff": o.backoff, "margin": o.margin,
                                      "constant_hat": o.constant_hat,
@@ -390,47 +419,71 @@ def store(problem: LPVDesignProblem, solution, root: Group) -> None:
     items = _basis_items(lpv.basis, "basis", attrs)
     items.update(X=solution.X, state_scaling=solution.state_scaling,
                  solver_status=tuple(solution.stats.status))
-    if problem.kind == "lpv_of":
-        items.update(_basis_items(lpv.basis_y or lpv.basis, "basis_y", attrs))
-        items.update(Y=solution.Y, input_scaling=solution.input_scaling,
-                     output_scaling=solution.output_scaling)
-        if solution.hat is not None:
-            h = solution.hat
-            items["hat"] = Group({}, {"A": h.A, "B": h.B, "C": h.C, "D": h.D})
     root.items["solution"] = Group(attrs, items)
+    return root.items["solution"]
 
 
-def load(artifact: Artifact):
-    """Problem and solution back from an artifact alone, for ``synth verify``."""
-    s = stored_lpv(artifact)
-    opts = artifact.root.get("problem/synthesis").attrs
-    options = SynthesisOptions(float(opts.get("backoff", s.backoff)), float(opts.get("margin", 1e-6)),
-                               bool(opts.get("constant_hat", False)),
-                               float(opts.get("reconstruction_slack", 0.0)),
-                               int(opts.get("check_factor", 2)), str(opts.get("solver", "auto")))
-    of = s.kind == "lpv_of"
-    plant = s.plant if of else (lambda pts: state_feedback_form(s.plant(pts)))
+def store_lpv_sf(problem: LPVDesignProblem, solution: LPVStateFeedback, root: Group) -> None:
+    """The grid, the plant of Eq. (3.29), the basis and X of Eq. (3.32)."""
+    _store(problem, solution, root)
+
+
+def store_lpv_of(problem: LPVDesignProblem, solution: LPVOutputFeedback, root: Group) -> None:
+    """What :func:`store_lpv_sf` stores for the plant of Eq. (3.34), and ψ, Y (3.43), the
+    balanced coordinates and, for the constant-hat variant, Â_K, B̂_K, Ĉ_K, D_K."""
+    sol = _store(problem, solution, root)
+    sol.items.update(_basis_items(problem.lpv.basis_y or problem.lpv.basis, "basis_y", sol.attrs))
+    sol.items.update(Y=solution.Y, input_scaling=solution.input_scaling,
+                     output_scaling=solution.output_scaling)
+    if solution.hat is not None:
+        h = solution.hat
+        sol.items["hat"] = Group({}, {"A": h.A, "B": h.B, "C": h.C, "D": h.D})
+
+
+def _problem(artifact: Artifact, kind: str, s: StoredLPV, plant) -> LPVDesignProblem:
+    """The design problem of a stored LPV artifact whose LMIs see ``plant``."""
+    options = SynthesisOptions(*(LAYOUTS[kind].attr(artifact, "problem/synthesis", k) for k in (
+        "backoff", "margin", "constant_hat", "reconstruction_slack", "check_factor", "solver")))
     lpv = LPVProblem(s.names, s.grid, s.rate_bounds, plant, s.basis, s.basis_y)
-    problem = LPVDesignProblem(s.kind, lpv, s.plant, options, s.dt, None)
-    stats = SolveStats(0.0, 0.0, 0.0, 0.0, (), 0, 0)
-    if not of:
-        return problem, LPVStateFeedback(lpv, s.X, s.gamma, s.gamma_opt, s.backoff,
-                                         s.state_scaling, None, stats)
-    return problem, LPVOutputFeedback(lpv, s.X, s.Y, s.gamma, s.gamma_opt, s.backoff,
+    return LPVDesignProblem(kind, lpv, s.plant, options, s.dt, None)
+
+
+#: The solver record of a solution read back from an artifact (nothing was solved).
+NO_STATS = SolveStats(0.0, 0.0, 0.0, 0.0, (), 0, 0)
+
+
+def load_lpv_sf(artifact: Artifact) -> tuple[LPVDesignProblem, LPVStateFeedback]:
+    """Problem and solution back from an ``lpv_sf`` artifact alone, for ``synth verify``."""
+    s = stored_lpv_sf(artifact)
+    problem = _problem(artifact, "lpv_sf", s, lambda pts: state_feedback_form(s.plant(pts)))
+    return problem, LPVStateFeedback(problem.lpv, s.X, s.gamma, s.gamma_opt, s.backoff,
+                                     s.state_scaling, None, NO_STATS)
+
+
+def load_lpv_of(artifact: Artifact) -> tuple[LPVDesignProblem, LPVOutputFeedback]:
+    """Problem and solution back from an ``lpv_of`` artifact alone, for ``synth verify``."""
+    s = stored_lpv_of(artifact)
+    problem = _problem(artifact, "lpv_of", s, s.plant)
+    return problem, LPVOutputFeedback(problem.lpv, s.X, s.Y, s.gamma, s.gamma_opt, s.backoff,
                                       s.state_scaling, s.input_scaling, s.output_scaling, s.hat,
-                                      None, stats)
+                                      None, NO_STATS)
 
 
-def summary(problem: LPVDesignProblem, solution, cert: Certificate) -> str:
-    """One line: γ, its grid infimum and back-off, the certificate's figures (and the
-    frozen-point bound for ``lpv_of``)."""
+def summary_lpv_sf(problem: LPVDesignProblem, solution: LPVStateFeedback,
+                   cert: Certificate) -> str:
+    """One line: γ, its grid infimum and back-off, the certificate's figures."""
     f = cert.figures
-    line = (f"gamma = {solution.gamma:.4f} (grid infimum {solution.gamma_opt:.4f}, backoff "
+    return (f"gamma = {solution.gamma:.4f} (grid infimum {solution.gamma_opt:.4f}, backoff "
             f"{solution.backoff:g}); certified gamma {f['gamma_certified']:.4f} on "
             f"{int(f['grid_points_checked'])} points x {int(f['rate_vertices_checked'])} rates, "
             f"max LMI eig {f['max_lmi_eig']:.2e}, max |F| {f['max_gain_norm']:.3g}, "
             f"max cond X {f['max_cond_X']:.3g}")
-    if "gamma_frozen_bound" in f:
-        point = np.round(cert.arrays["frozen_bound_point"], 4).tolist()
-        line += f"; frozen-point LTI bound {f['gamma_frozen_bound']:.4f} at rho = {point}"
-    return line
+
+
+def summary_lpv_of(problem: LPVDesignProblem, solution: LPVOutputFeedback,
+                   cert: Certificate) -> str:
+    """:func:`summary_lpv_sf`'s line and the frozen-point bound."""
+    f = cert.figures
+    point = np.round(cert.arrays["frozen_bound_point"], 4).tolist()
+    return (f"{summary_lpv_sf(problem, solution, cert)}; frozen-point LTI bound "
+            f"{f['gamma_frozen_bound']:.4f} at rho = {point}")

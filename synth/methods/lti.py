@@ -9,6 +9,8 @@ import numpy as np
 from scipy.signal import cont2discrete
 
 from runtime.artifact import Artifact, Group
+from runtime.layout import Layout
+from runtime.layouts import LAYOUTS
 from runtime.robots import PlanarArm
 from runtime.stored import robot_from_group, robot_to_group
 from synth.errors import SynthesisError
@@ -65,8 +67,9 @@ class LTISolution:
     notes: tuple[str, ...]
 
 
-def read_problem(spec: Spec) -> LTIProblem:
-    """Spec schema of ``hinf``/``h2``: ``computed_torque`` + ``robot``, or ``plant``."""
+def _read(spec: Spec, read_gamma_range) -> LTIProblem:
+    """The plant (``computed_torque`` + ``robot``, or ``plant``), the γ search by
+    ``read_gamma_range(root)``, the simulation and the control period."""
     root = spec.root
     kind = root.string("kind")
     root.string("name")
@@ -86,19 +89,32 @@ def read_problem(spec: Spec) -> LTIProblem:
         simulation = read_simulation(root, robot)
     else:
         plant = read_explicit_plant(root.section("plant"))
-    gamma_range = None
-    if kind == "hinf":
-        g = root.section("gamma", optional=True)
-        gmin = g.number("min", 0.0, min=0.0)
-        gmax = g.number("max", 1.0e6, min=0.0, strict_min=True)
-        rtol = g.number("rtol", 1.0e-2, min=1e-12, max=1.0)
-        if gmax <= gmin:
-            raise g.error(f"max ({gmax:g}) must exceed min ({gmin:g})", "max")
-        g.finish()
-        gamma_range = (gmin, gmax, rtol)
+    gamma_range = read_gamma_range(root)
     dt = read_controller_period(root, simulation)
     root.finish()
     return LTIProblem(kind, plant, gamma_range, dt, loop, simulation)
+
+
+def _read_gamma_range(root: Section) -> tuple[float, float, float]:
+    """``gamma: {min, max, rtol}`` of the γ-iteration, defaults 0, 1e6, 1e-2."""
+    g = root.section("gamma", optional=True)
+    gmin = g.number("min", 0.0, min=0.0)
+    gmax = g.number("max", 1.0e6, min=0.0, strict_min=True)
+    rtol = g.number("rtol", 1.0e-2, min=1e-12, max=1.0)
+    if gmax <= gmin:
+        raise g.error(f"max ({gmax:g}) must exceed min ({gmin:g})", "max")
+    g.finish()
+    return gmin, gmax, rtol
+
+
+def read_hinf(spec: Spec) -> LTIProblem:
+    """Spec schema of ``hinf``: the plant and the γ search (``docs/specs.md``)."""
+    return _read(spec, _read_gamma_range)
+
+
+def read_h2(spec: Spec) -> LTIProblem:
+    """Spec schema of ``h2``: the plant (``docs/specs.md``)."""
+    return _read(spec, lambda root: None)
 
 
 def _read_loop(section: Section, robot: PlanarArm) -> ComputedTorqueLoop:
@@ -143,18 +159,22 @@ def read_explicit_plant(section: Section) -> Plant:
     return Plant(A, B, C, D, nmeas, ncon)
 
 
-def solve(problem: LTIProblem) -> LTISolution:
-    """The H∞ central controller by γ-iteration, or the H2 controller as its γ → ∞ limit."""
-    if problem.kind == "hinf":
-        gmin, gmax, rtol = problem.gamma_range
-        sol = hinfsyn(problem.plant, gmin=gmin, gmax=gmax, rtol=rtol)
-        K, gamma, bound, notes = sol.K, sol.gamma, sol.gamma_bound, tuple(sol.notes)
-    else:
-        sol = h2_gamma_limit(problem.plant)
-        closed = lft(problem.plant, sol.K)
-        K, bound, notes = sol.K, None, tuple(sol.notes)
-        gamma = hinf_norm(closed.A, closed.B, closed.C, closed.D)
-    return LTISolution(K, discretize(K, problem.dt), gamma, bound, notes)
+def solve_hinf(problem: LTIProblem) -> LTISolution:
+    """The H∞ central controller by γ-iteration (DGKF, Eqs. (2.15)–(2.19) for the Chapter 2
+    plant)."""
+    gmin, gmax, rtol = problem.gamma_range
+    sol = hinfsyn(problem.plant, gmin=gmin, gmax=gmax, rtol=rtol)
+    return LTISolution(sol.K, discretize(sol.K, problem.dt), sol.gamma, sol.gamma_bound,
+                       tuple(sol.notes))
+
+
+def solve_h2(problem: LTIProblem) -> LTISolution:
+    """The H2 controller as the γ → ∞ limit of the central controller, with the H∞ norm its
+    closed loop achieves."""
+    sol = h2_gamma_limit(problem.plant)
+    closed = lft(problem.plant, sol.K)
+    gamma = hinf_norm(closed.A, closed.B, closed.C, closed.D)
+    return LTISolution(sol.K, discretize(sol.K, problem.dt), gamma, None, tuple(sol.notes))
 
 
 def discretize(K: StateSpace, dt: float) -> StateSpace:
@@ -164,10 +184,19 @@ def discretize(K: StateSpace, dt: float) -> StateSpace:
     return StateSpace(Ad, Bd, Cd, Dd)
 
 
-def certify(problem: LTIProblem, solution: LTISolution) -> Certificate:
-    cert = certify_lti(problem.plant, solution.K, solution.Kd, problem.dt, solution.gamma_bound, problem.loop)
-    if problem.kind == "h2":
-        _compare_direct_h2(problem.plant, solution, cert)
+def certify_hinf(problem: LTIProblem, solution: LTISolution) -> Certificate:
+    """The closed-loop checks of :func:`synth.verify.lti.certify_lti` with the bound γ."""
+    cert = certify_lti(problem.plant, solution.K, solution.Kd, problem.dt, solution.gamma_bound,
+                       problem.loop)
+    cert.notes.extend(solution.notes)
+    return cert
+
+
+def certify_h2(problem: LTIProblem, solution: LTISolution) -> Certificate:
+    """The closed-loop checks without a bound, and the γ → ∞ limit against the direct H2
+    solution where one exists."""
+    cert = certify_lti(problem.plant, solution.K, solution.Kd, problem.dt, None, problem.loop)
+    _compare_direct_h2(problem.plant, solution, cert)
     cert.notes.extend(solution.notes)
     return cert
 
@@ -184,7 +213,8 @@ def _compare_direct_h2(plant: Plant, solution: LTISolution, cert: Certificate) -
     cert.checks["h2_limit_matches_direct"] = bool(agree)
 
 
-def store(problem: LTIProblem, solution: LTISolution, root: Group) -> None:
+def store_h2(problem: LTIProblem, solution: LTISolution, root: Group) -> None:
+    """/problem/P (, computed_torque, robot), /solution/K, /solution/Kd and γ."""
     P = problem.plant
     root.group("problem").items["P"] = Group({"nmeas": P.nmeas, "ncon": P.ncon},
                                              {"A": P.A, "B": P.B, "C": P.C, "D": P.D})
@@ -197,43 +227,61 @@ def store(problem: LTIProblem, solution: LTISolution, root: Group) -> None:
         root.group("problem").items["robot"] = robot_to_group(loop.robot)
     sol = root.group("solution")
     sol.attrs["gamma"] = solution.gamma
-    if solution.gamma_bound is not None:
-        sol.attrs["gamma_bound"] = solution.gamma_bound
     sol.items["K"] = _ss_group(solution.K, {})
     sol.items["Kd"] = _ss_group(solution.Kd, {"dt": problem.dt, "method": "zoh"})
-    if problem.gamma_range is not None:
-        root.group("problem").attrs.update(zip(("gamma_min", "gamma_max", "gamma_rtol"), problem.gamma_range))
 
 
-def load(artifact: Artifact) -> tuple[LTIProblem, LTISolution]:
-    """Problem and solution back from an artifact, for ``synth verify``."""
-    root = artifact.root
-    attrs = root.get("problem/P").attrs
-    plant = Plant(*(artifact.array(f"problem/P/{m}") for m in "ABCD"), int(attrs["nmeas"]), int(attrs["ncon"]))
+def store_hinf(problem: LTIProblem, solution: LTISolution, root: Group) -> None:
+    """What :func:`store_h2` stores, the γ search and the γ the controller was built for."""
+    store_h2(problem, solution, root)
+    root.group("solution").attrs["gamma_bound"] = solution.gamma_bound
+    root.group("problem").attrs.update(zip(("gamma_min", "gamma_max", "gamma_rtol"), problem.gamma_range))
+
+
+def _load(artifact: Artifact, layout: Layout, gamma_range, gamma_bound):
+    """Problem and solution of an artifact checked against ``layout``."""
+    P = "problem/P"
+    plant = Plant(*(layout.array(artifact, f"{P}/{m}") for m in "ABCD"),
+                  layout.attr(artifact, P, "nmeas"), layout.attr(artifact, P, "ncon"))
     loop = None
-    if root.has("problem/computed_torque"):
-        ct = root.get("problem/computed_torque")
-        loop = ComputedTorqueLoop(robot_from_group(root.get("problem/robot")),
-                                  artifact.array("problem/computed_torque/Kp"),
-                                  artifact.array("problem/computed_torque/Kd"),
-                                  FirstOrderWeight(*artifact.array("problem/computed_torque/We", (3,))),
-                                  FirstOrderWeight(*artifact.array("problem/computed_torque/Wdelta", (3,))),
-                                  float(ct.attrs["output_scale"]))
-    pattrs = root.get("problem").attrs
-    gamma_range = tuple(float(pattrs[k]) for k in ("gamma_min", "gamma_max", "gamma_rtol")) \
-        if "gamma_min" in pattrs else None
-    sol = root.get("solution")
-    dt = float(root.get("solution/Kd").attrs["dt"])
-    K = StateSpace(*(artifact.array(f"solution/K/{m}") for m in "ABCD"))
-    Kd = StateSpace(*(artifact.array(f"solution/Kd/{m}") for m in "ABCD"))
-    bound = float(sol.attrs["gamma_bound"]) if "gamma_bound" in sol.attrs else None
-    problem = LTIProblem(artifact.kind, plant, gamma_range, dt, loop, None)
-    return problem, LTISolution(K, Kd, float(sol.attrs["gamma"]), bound, ())
+    if artifact.root.has("problem/computed_torque"):
+        ct = "problem/computed_torque"
+        loop = ComputedTorqueLoop(robot_from_group(artifact.root.get("problem/robot")),
+                                  layout.array(artifact, f"{ct}/Kp"), layout.array(artifact, f"{ct}/Kd"),
+                                  FirstOrderWeight(*layout.array(artifact, f"{ct}/We")),
+                                  FirstOrderWeight(*layout.array(artifact, f"{ct}/Wdelta")),
+                                  layout.attr(artifact, ct, "output_scale"))
+    K = StateSpace(*(layout.array(artifact, f"solution/K/{m}") for m in "ABCD"))
+    Kd = StateSpace(*(layout.array(artifact, f"solution/Kd/{m}") for m in "ABCD"))
+    problem = LTIProblem(layout.kind, plant, gamma_range, layout.attr(artifact, "solution/Kd", "dt"),
+                         loop, None)
+    return problem, LTISolution(K, Kd, layout.attr(artifact, "solution", "gamma"), gamma_bound, ())
 
 
-def summary(problem: LTIProblem, solution: LTISolution, cert: Certificate) -> str:
-    if problem.kind == "hinf":
-        return f"gamma = {solution.gamma:.4f} (built for {solution.gamma_bound:.4f})"
+def load_hinf(artifact: Artifact) -> tuple[LTIProblem, LTISolution]:
+    """Problem and solution back from an ``hinf`` artifact, for ``synth verify``."""
+    layout = LAYOUTS["hinf"]
+    layout.check(artifact.root)
+    gamma_range = tuple(layout.attr(artifact, "problem", k)
+                        for k in ("gamma_min", "gamma_max", "gamma_rtol"))
+    return _load(artifact, layout, gamma_range,
+                 layout.attr(artifact, "solution", "gamma_bound"))
+
+
+def load_h2(artifact: Artifact) -> tuple[LTIProblem, LTISolution]:
+    """Problem and solution back from an ``h2`` artifact, for ``synth verify``."""
+    layout = LAYOUTS["h2"]
+    layout.check(artifact.root)
+    return _load(artifact, layout, None, None)
+
+
+def summary_hinf(problem: LTIProblem, solution: LTISolution, cert: Certificate) -> str:
+    """One line: the achieved γ and the γ the controller was built for."""
+    return f"gamma = {solution.gamma:.4f} (built for {solution.gamma_bound:.4f})"
+
+
+def summary_h2(problem: LTIProblem, solution: LTISolution, cert: Certificate) -> str:
+    """One line: the achieved γ and the closed-loop H2 norm."""
     return f"gamma = {solution.gamma:.4f} (H2 design, gamma -> infinity); closed-loop H2 norm {cert.figures['h2_norm']:.4g}"
 
 

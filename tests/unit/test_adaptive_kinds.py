@@ -172,12 +172,12 @@ def test_runtime_laws_from_artifacts_equal_the_stage_1_laws(tmp_path):
     (ADAPTIVE, set_item("problem/adaptation/S", -np.eye(9)), "/problem/adaptation: S must be positive definite"),
     (ADAPTIVE, set_item("problem/adaptation/S", np.eye(8)), r"'/problem/adaptation/S' has shape \(8, 8\)"),
     (ADAPTIVE, set_item("problem/adaptation/theta0", np.ones(9)), "theta0 lies outside the constraint region"),
-    (ADAPTIVE, set_attr("problem/adaptation", "M_theta", -1.0), "M_theta = -1.0 must be finite > 0"),
-    (ADAPTIVE, set_attr("problem/adaptation", "delta", np.nan), "delta = nan must be finite > 0"),
+    (ADAPTIVE, set_attr("problem/adaptation", "M_theta", -1.0), "M_theta' = -1.0 must be > 0"),
+    (ADAPTIVE, set_attr("problem/adaptation", "delta", np.nan), "attr delta' has non-finite entries"),
     (ADAPTIVE, set_item("solution/R", np.zeros((3, 3))), "/solution: R must be positive definite"),
     (NEURAL, set_item("problem/network/weights", np.zeros((3, 7, 14))), r"has shape \(3, 7, 14\)"),
     (NEURAL, set_item("problem/network/biases", np.zeros((3, 6))), r"'/problem/network/biases' has shape"),
-    (NEURAL, set_attr("problem/network", "vsc_gain", -2.0), "vsc_gain = -2.0 must be finite >= 0"),
+    (NEURAL, set_attr("problem/network", "vsc_gain", -2.0), "vsc_gain' = -2.0 must be >= 0"),
     (NEURAL, set_item("problem/adaptation/Z", np.eye(9)), r"'/problem/adaptation/Z' has shape \(9, 9\)"),
 ])
 def test_tampered_law_parameters_are_refused(data, edit, match, tmp_path):

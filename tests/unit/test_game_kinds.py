@@ -224,8 +224,8 @@ def test_runtime_law_from_artifact_equals_the_stage_1_law(tmp_path):
     (set_item("solution/R", np.eye(2)), r"'/solution/R' has shape \(2, 2\)"),
     (set_item("solution/T0", 2 * np.eye(6)), r"first block row \[I, 0\]"),
     (set_item("solution/T0", np.full((6, 6), np.nan)), "non-finite"),
-    (set_attr("solution", "dt", 0.0), "dt = 0.0 must be finite > 0"),
-    (set_attr("solution", "dt", "fast"), "no numeric attribute 'dt'"),
+    (set_attr("solution", "dt", 0.0), "'/solution attr dt' = 0.0 must be > 0"),
+    (set_attr("solution", "dt", "fast"), "'/solution attr dt' is str, expected float64"),
     (set_item("problem/robot/masses", np.array([1.0, -1.0, 1.0])), "robot parameters are invalid"),
 ])
 def test_tampered_law_parameters_are_refused(edit, match, tmp_path):

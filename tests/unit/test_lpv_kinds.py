@@ -13,10 +13,21 @@ from runtime.laws.base import Measurement
 from runtime.lpv_plant import ExpressionBasis
 from synth.cli import main
 from synth.errors import SpecError
-from synth.methods.lpv import load, solve
+from synth.kinds import KINDS
 from synth.solvers.lmi import gain_at
 from synth.solvers.lmi_of import controller_at
 from tests.unit.kind_spec_helpers import built, dump, read, rewritten, set_item, with_changes
+
+
+def solve(problem):
+    """The solution of an LPV problem by its kind's row."""
+    return KINDS[problem.kind].solve(problem)
+
+
+def load(artifact):
+    """Problem and solution of an artifact by its kind's row."""
+    return KINDS[artifact.kind].load(artifact)
+
 
 SPECS = Path(__file__).resolve().parents[2] / "specs"
 LPVTOOLS_GAMMA = 0.9250        # LPVTools' lpvsyn on the Wu et al. (1996) example
@@ -189,9 +200,9 @@ def test_unstabilizable_plant_is_infeasible_exit_1(tmp_path, capsys):
 
 def test_wu96_spec_gamma_within_backoff_of_lpvtools():
     from synth.spec import load_spec
-    from synth.methods.lpv import read_problem, solve
-    problem = read_problem(load_spec(SPECS / "lpv_wu96.yaml"))
-    design = solve(problem)
+    from synth.methods.lpv import read_lpv_of, solve_lpv_of
+    problem = read_lpv_of(load_spec(SPECS / "lpv_wu96.yaml"))
+    design = solve_lpv_of(problem)
     assert design.gamma_opt <= LPVTOOLS_GAMMA <= design.gamma * (1 + 1e-4)
     assert design.gamma == pytest.approx(1.02 * design.gamma_opt, rel=1e-3)
 

@@ -571,8 +571,10 @@ VOCABULARY = ["kind", "name", "robot", "computed_torque", "plant", "gamma", "con
 
 
 def read_problem(spec_obj):
-    from synth.methods.lti import read_problem as reader   # needs the solver modules importable
-    return reader(spec_obj)
+    from synth.kinds import KINDS                  # needs the solver modules importable
+    kind = spec_obj.root.raw("kind")
+    row = KINDS.get(kind, KINDS["hinf"]) if isinstance(kind, str) else KINDS["hinf"]
+    return row.read_problem(spec_obj)
 
 
 def test_the_reference_specs_read():
