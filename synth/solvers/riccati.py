@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
+from scipy.linalg import lapack
 
 from synth.errors import (GammaRangeError, ImaginaryAxisZeroError, NotDetectableError,
                           NotStabilizableError, RankDeficientError, SynthesisError)
@@ -60,19 +61,22 @@ class _Infeasible(Exception):
 
 @dataclass(frozen=True, eq=False)
 class _RiccatiData:
-    """The γ-independent products of one γ-Riccati equation (see ``_hamiltonian``)."""
+    """The γ-independent pieces of one γ-Riccati equation's Hamiltonian (see ``_hamiltonian``):
+    H = H0 − E R⁻¹ F with H0 = [A 0; −CᵀC −Aᵀ], E = [B; −CᵀD], F = [DᵀC Bᵀ], R = DᵀD − diag(γ² I, 0)."""
 
-    A: np.ndarray
-    B: np.ndarray
     nw: int
-    DtC: np.ndarray
+    H0: np.ndarray
+    E: np.ndarray
+    F: np.ndarray
     DtD: np.ndarray
-    CtC: np.ndarray
-    CtD: np.ndarray
 
 
 def _riccati_data(A, B, C, D, nw) -> _RiccatiData:
-    return _RiccatiData(A=A, B=B, nw=nw, DtC=D.T @ C, DtD=D.T @ D, CtC=C.T @ C, CtD=C.T @ D)
+    n = A.shape[0]
+    H0 = np.zeros((2 * n, 2 * n))
+    H0[:n, :n], H0[n:, :n], H0[n:, n:] = A, -(C.T @ C), -A.T
+    return _RiccatiData(nw=nw, H0=H0, E=np.vstack([B, -(C.T @ D)]), F=np.hstack([D.T @ C, B.T]),
+                        DtD=D.T @ D)
 
 
 @dataclass(frozen=True, eq=False)
@@ -225,63 +229,70 @@ def _hamiltonian(r: _RiccatiData, ginv: float):
     The first ``nw`` columns of B and D are scaled by γ⁻¹ (R = S R_γ S, S = diag(γ I, I)), so
     γ⁻¹ = 0 is the H2 limit rather than a division by zero.
     """
-    n, nw = r.A.shape[0], r.nw
-    sc = np.ones(r.B.shape[1])
+    n, nw = r.H0.shape[0] // 2, r.nw
+    sc = np.ones(r.F.shape[0])
     sc[:nw] = ginv
     Rg = r.DtD * np.outer(sc, sc)
     Rg[:nw, :nw] -= np.eye(nw)
-    Bg = r.B * sc
-    # one solve for both right-hand sides (scipy's lu_solve is slow on tiny systems)
-    sol = np.linalg.solve(Rg, np.hstack([sc[:, None] * r.DtC, Bg.T]))
-    RiDC, RiB = sol[:, :n], sol[:, n:]
-    H = np.empty((2 * n, 2 * n))
-    H[:n, :n] = r.A - Bg @ RiDC
-    H[:n, n:] = -(Bg @ RiB)
-    H[n:, :n] = (r.CtD * sc) @ RiDC - r.CtC
-    H[n:, n:] = -H[:n, :n].T
-    return H, lambda X: -sc[:, None] * (RiDC + RiB @ X)
+    M = np.linalg.solve(Rg, sc[:, None] * r.F)   # [R⁻¹DᵀC, R⁻¹Bᵀ] in the scaled variables
+    H = r.H0 - (r.E * sc) @ M
+    return H, lambda X: -sc[:, None] * (M[:, :n] + M[:, n:] @ X)
 
 
-def _stabilizing_solution(H, what: str) -> np.ndarray:
-    """X = U2 U1⁻¹ from the ordered real Schur form of the (balanced) Hamiltonian H.
+def _no_sort(re, im):
+    return 0
 
-    In LAPACK's standardized real Schur form a 2×2 block is [a b; c a], so Re λ is the diagonal
-    and |Im λ|² = |b c|: the jω-axis test needs no second eigenvalue computation.
+
+def _stable_basis(H, what: str) -> np.ndarray:
+    """[U1; U2] spanning the stable invariant subspace of the Hamiltonian H (2n × 2n).
+
+    LAPACK's balancing (no permutation), an unordered real Schur form, the jω-axis test on its
+    eigenvalues, then a reordering (dtrsen) that moves the n stable eigenvalues first; the
+    stable set is chosen from the computed eigenvalues instead of by a Python callback per
+    eigenvalue (scipy's ``schur(sort=...)``), which cost more than the Schur form itself.
+    Raises _Infeasible when an eigenvalue is on the axis (|Re λ| ≤ 1e-8 |λ| + 1e2 eps max|λ|).
     """
     n = H.shape[0] // 2
-    Hb, (scale, _) = sla.matrix_balance(H, permute=False, separate=True)
-    try:
-        T, Z, sdim = sla.schur(Hb, sort="lhp", check_finite=False)
-    except np.linalg.LinAlgError:  # reordering fails when eigenvalues sit on the axis
-        raise _Infeasible(f"the {what} Hamiltonian has eigenvalues on the jω axis") from None
-    re = np.diag(T)
-    block = np.abs(np.diag(T, 1) * np.diag(T, -1))
-    im2 = np.zeros(2 * n)
-    im2[:-1] += block
-    im2[1:] += block
-    mod = np.sqrt(re**2 + im2)
-    if np.any(np.abs(re) <= _AXIS_RTOL * mod + 1e2 * _EPS * mod.max()) or sdim != n:
+    Hb, _, _, scale, _ = lapack.dgebal(H, permute=0)
+    T, _, wr, wi, Z, _, info = lapack.dgees(_no_sort, Hb, overwrite_a=1)
+    mod = np.hypot(wr, wi)
+    stable = wr < 0
+    if info or np.count_nonzero(stable) != n or np.any(
+            np.abs(wr) <= _AXIS_RTOL * mod + 1e2 * _EPS * mod.max()):
         raise _Infeasible(f"the {what} Hamiltonian has eigenvalues on the jω axis")
-    U = scale[:, None] * Z[:, :n]
+    _, Z, _, _, _, _, _, info = lapack.dtrsen(stable, T, Z, job="N", overwrite_t=1, overwrite_q=1)
+    if info:  # the reordering fails when stable and unstable eigenvalues are too close
+        raise _Infeasible(f"the {what} Hamiltonian has eigenvalues on the jω axis")
+    return scale[:, None] * Z[:, :n]
+
+
+def _stabilizing_solution(r: _RiccatiData, ginv: float, what: str):
+    """X = U2 U1⁻¹ ≥ 0 of the γ-Riccati equation of ``r`` and its gain map, or _Infeasible."""
+    H, gain = _hamiltonian(r, ginv)
+    U = _stable_basis(H, what)
+    n = U.shape[1]
     U1, U2 = U[:n], U[n:]
     sv = np.linalg.svd(U1, compute_uv=False)
     if sv[-1] <= 1e2 * _EPS * sv[0]:  # X∞ "at infinity": γ is at or below a singular point
         raise _Infeasible(f"the {what} Riccati equation has no stabilizing solution (U1 singular)")
     X = np.linalg.solve(U1.T, U2.T).T
-    return 0.5 * (X + X.T)
+    X = 0.5 * (X + X.T)
+    ev = np.linalg.eigvalsh(X)
+    if not _psd(ev):
+        raise _Infeasible(f"{what} is not positive semidefinite (λ_min = {ev[0]:.3g})")
+    return X, gain
+
+
+def _psd(ev) -> bool:
+    """X ≥ 0 from its ascending eigenvalues; the absolute floor (balanced coordinates) admits
+    X = 0 computed as ±1e-15 noise."""
+    return ev[0] >= -(_PSD_RTOL * max(abs(ev[-1]), abs(ev[0])) + 1e3 * _EPS)
 
 
 def _riccatis(p: _Normalized, ginv: float):
     """X∞, Y∞ and the gains F, L at γ = 1/ginv, or _Infeasible naming the failed condition."""
-    Hx, Fx = _hamiltonian(p.xdata, ginv)
-    Hy, Fy = _hamiltonian(p.ydata, ginv)
-    X = _stabilizing_solution(Hx, "X∞")
-    Y = _stabilizing_solution(Hy, "Y∞")
-    for name, M in (("X∞", X), ("Y∞", Y)):
-        ev = np.linalg.eigvalsh(M)
-        # the absolute floor (balanced coordinates) admits X = 0 computed as ±1e-15 noise
-        if ev[0] < -(_PSD_RTOL * max(abs(ev[-1]), abs(ev[0])) + 1e3 * _EPS):
-            raise _Infeasible(f"{name} is not positive semidefinite (λ_min = {ev[0]:.3g})")
+    X, Fx = _stabilizing_solution(p.xdata, ginv, "X∞")
+    Y, Fy = _stabilizing_solution(p.ydata, ginv, "Y∞")
     if ginv > 0:
         rho = float(np.max(np.abs(np.linalg.eigvals(X @ Y))))
         if rho * ginv**2 >= 1.0:
