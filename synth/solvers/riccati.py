@@ -56,7 +56,25 @@ class H2Solution:
 
 
 class _Infeasible(Exception):
-    """γ fails one of the conditions of ZDG Thm. 17.1 (internal to the γ-iteration)."""
+    """γ fails one of the conditions of ZDG Thm. 17.1 (internal to the γ-iteration).
+
+    ``coupling`` is ln(ρ(X∞Y∞)/γ²) ≥ 0 when X∞, Y∞ ≥ 0 exist and only ρ(X∞Y∞) < γ² fails, else None.
+    """
+
+    def __init__(self, message: str, coupling: float | None = None):
+        super().__init__(message)
+        self.coupling = coupling
+
+
+@dataclass(frozen=True, eq=False)
+class _Riccatis:
+    """X∞, Y∞, the gains F, L and c = ln(ρ(X∞Y∞)/γ²) < 0 at a feasible γ (c = −inf at γ⁻¹ = 0)."""
+
+    X: np.ndarray
+    Y: np.ndarray
+    F: np.ndarray
+    L: np.ndarray
+    coupling: float
 
 
 @dataclass(frozen=True, eq=False)
@@ -289,15 +307,73 @@ def _psd(ev) -> bool:
     return ev[0] >= -(_PSD_RTOL * max(abs(ev[-1]), abs(ev[0])) + 1e3 * _EPS)
 
 
-def _riccatis(p: _Normalized, ginv: float):
+def _riccatis(p: _Normalized, ginv: float) -> _Riccatis:
     """X∞, Y∞ and the gains F, L at γ = 1/ginv, or _Infeasible naming the failed condition."""
     X, Fx = _stabilizing_solution(p.xdata, ginv, "X∞")
     Y, Fy = _stabilizing_solution(p.ydata, ginv, "Y∞")
+    coupling = -np.inf
     if ginv > 0:
         rho = float(np.max(np.abs(np.linalg.eigvals(X @ Y))))
+        coupling = np.log(rho * ginv**2) if rho > 0 else -np.inf
         if rho * ginv**2 >= 1.0:
-            raise _Infeasible(f"ρ(X∞ Y∞) = {rho:.6g} ≥ γ² = {1 / ginv**2:.6g}")
-    return X, Y, Fx(X), Fy(Y).T
+            raise _Infeasible(f"ρ(X∞ Y∞) = {rho:.6g} ≥ γ² = {1 / ginv**2:.6g}", coupling)
+    return _Riccatis(X=X, Y=Y, F=Fx(X), L=Fy(Y).T, coupling=coupling)
+
+
+def _bisection_level(lo: float, hi: float) -> float:
+    """The bisection's next trial γ: the geometric midpoint of (lo, hi), or hi/10 while lo = 0."""
+    return np.sqrt(lo * hi) if lo > 0 else hi / 10.0
+
+
+def _gamma_iteration(p: _Normalized, lo: float, gmax: float, top: _Riccatis, rtol: float):
+    """(γ, its _Riccatis, number of γ tested): the γ at which the geometric bisection on (lo, gmax]
+    stops (hi ≤ lo (1 + rtol)), with the same decisions at every bisection level.
+
+    Feasibility is monotone in γ, so once some γ = a failed and γ = b passed, every level ≤ a
+    fails and every level ≥ b passes without a test.  A level inside (a, b) is tested as in a
+    plain bisection, except once some a failed on the coupling condition alone: then X∞, Y∞ ≥ 0
+    exist on all of [a, b] (each of their conditions is monotone), the feasibility boundary in
+    [a, b] is the zero of the continuous c(γ) = ln(ρ(X∞Y∞)/γ²), and regula falsi on c (Illinois
+    variant, each trial at least rtol/8 inside [a, b]) narrows [a, b] around it until the level is
+    decided, or after four trials hands the decision back to a test of the level itself.
+    """
+    tested = {gmax: top}           # γ -> _Riccatis, or None where γ failed
+    a, ca, b, cb = lo, None, gmax, top.coupling
+    step = np.log1p(0.125 * rtol)  # least distance of a regula falsi trial from a and b
+    kept = None                    # the end of [a, b] the last test left in place
+    lo_, hi_ = lo, gmax
+    while hi_ > lo_ * (1.0 + rtol):
+        mid = _bisection_level(lo_, hi_)
+        trials = 0
+        while a < mid < b:
+            g = mid
+            if ca is None and b > 1e3 * a > 0:
+                g = a**0.75 * b**0.25  # a wide bracket: γ_opt is usually far below gmax
+            elif ca is not None and np.isfinite(cb) and trials < 4:
+                la, lb = np.log(a), np.log(b)
+                g = np.exp(np.clip(la + (lb - la) * ca / (ca - cb), la + step, lb - step))
+                trials += 1
+            try:
+                tested[g] = _riccatis(p, 1.0 / g)
+            except _Infeasible as err:
+                tested[g] = None
+                if kept == "b":    # Illinois: an end kept twice has its value halved
+                    cb *= 0.5
+                a, ca, kept = g, err.coupling, "b"
+                continue
+            if kept == "a" and ca is not None:
+                ca *= 0.5
+            b, cb, kept = g, tested[g].coupling, "a"
+        if mid >= b:
+            hi_ = mid
+        else:
+            lo_ = mid
+    if hi_ not in tested:
+        try:
+            tested[hi_] = _riccatis(p, 1.0 / hi_)
+        except _Infeasible:    # rounding broke monotonicity at hi_: b passed and b ≤ hi_
+            hi_ = b
+    return hi_, tested[hi_], len(tested)
 
 
 def _central_controller(p: _Normalized, ginv, X, Y, F, L) -> StateSpace:
@@ -382,24 +458,16 @@ def hinfsyn(plant: Plant, gmin: float = 0.0, gmax: float = 1e6, rtol: float = 1e
         raise GammaRangeError(f"γ ≤ gmax = {gmax:g} is impossible: the feedthrough D11 alone forces "
                               f"γ > {bound:.6g}. Raise gmax above that.")
     try:
-        best = (gmax, _riccatis(p, 1.0 / gmax))
+        top = _riccatis(p, 1.0 / gmax)
     except _Infeasible as err:
         raise GammaRangeError(f"no controller achieves ‖T_zw‖∞ < γ for γ in [{gmin:g}, {gmax:g}]: at "
                               f"γ = gmax {err}. Try a larger gmax, or check that the weights are not "
                               "asking for the impossible (e.g. |W_e| and |W_Δ| both large at one "
                               "frequency).") from None
-    lo, iterations = max(gmin, bound), 1
-    while best[0] > lo * (1.0 + rtol):
-        mid = np.sqrt(lo * best[0]) if lo > 0 else best[0] / 10.0
-        iterations += 1
-        try:
-            best = (mid, _riccatis(p, 1.0 / mid))
-        except _Infeasible:
-            lo = mid
-    gamma_bound, (X, Y, F, L) = best
-    K = _central_controller(p, 1.0 / gamma_bound, X, Y, F, L)
+    gamma_bound, sol, iterations = _gamma_iteration(p, max(gmin, bound), gmax, top, rtol)
+    K = _central_controller(p, 1.0 / gamma_bound, sol.X, sol.Y, sol.F, sol.L)
     cl = lft(plant, K)
-    X, Y = _original_coords(p, X, Y)
+    X, Y = _original_coords(p, sol.X, sol.Y)
     achieved = hinf_norm(cl.A, cl.B, cl.C, cl.D, rtol=1e-9)  # tight: it is compared with γ_bound
     notes, excess = p.notes, achieved / gamma_bound - 1.0
     if excess > 2e-9:  # beyond hinf_norm's own tolerance
@@ -440,11 +508,11 @@ def h2_gamma_limit(plant: Plant) -> H2Solution:
     """
     p = _normalize(*_check_plant(plant))
     try:
-        X, Y, F, L = _riccatis(p, 0.0)
+        sol = _riccatis(p, 0.0)
     except _Infeasible as err:
         raise SynthesisError(f"the H2 Riccati equations failed: {err}") from None
-    K = _central_controller(p, 0.0, X, Y, F, L)
-    X, Y = _original_coords(p, X, Y)
+    K = _central_controller(p, 0.0, sol.X, sol.Y, sol.F, sol.L)
+    X, Y = _original_coords(p, sol.X, sol.Y)
     return H2Solution(K=K, h2_norm=_h2_of_loop(plant, K), X=X, Y=Y,
                       notes=p.notes + ("central H∞ controller at γ⁻¹ = 0",))
 
