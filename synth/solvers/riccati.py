@@ -12,11 +12,13 @@ in the form of Zhou, Doyle & Glover, "Robust and Optimal Control" (1996), Thm. 1
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
 from scipy.linalg import lapack
+from scipy.sparse.csgraph import connected_components
 
 from synth.errors import (GammaRangeError, ImaginaryAxisZeroError, NotDetectableError,
                           NotStabilizableError, RankDeficientError, SynthesisError)
@@ -68,13 +70,22 @@ class _Infeasible(Exception):
 
 @dataclass(frozen=True, eq=False)
 class _Riccatis:
-    """X∞, Y∞, the gains F, L and c = ln(ρ(X∞Y∞)/γ²) < 0 at a feasible γ (c = −inf at γ⁻¹ = 0)."""
+    """X∞, Y∞, their gain maps and c = ln(ρ(X∞Y∞)/γ²) < 0 at a feasible γ (−inf at γ⁻¹ = 0);
+    the gains F, L are formed on demand (only the final γ of the iteration needs them)."""
 
     X: np.ndarray
     Y: np.ndarray
-    F: np.ndarray
-    L: np.ndarray
+    x_gain: Callable[[np.ndarray], np.ndarray]
+    y_gain: Callable[[np.ndarray], np.ndarray]
     coupling: float
+
+    @property
+    def F(self) -> np.ndarray:
+        return self.x_gain(self.X)
+
+    @property
+    def L(self) -> np.ndarray:
+        return self.y_gain(self.Y).T
 
 
 @dataclass(frozen=True, eq=False)
@@ -87,14 +98,15 @@ class _RiccatiData:
     E: np.ndarray
     F: np.ndarray
     DtD: np.ndarray
+    blocks: tuple[np.ndarray, ...]
 
 
 def _riccati_data(A, B, C, D, nw) -> _RiccatiData:
     n = A.shape[0]
     H0 = np.zeros((2 * n, 2 * n))
     H0[:n, :n], H0[n:, :n], H0[n:, n:] = A, -(C.T @ C), -A.T
-    return _RiccatiData(nw=nw, H0=H0, E=np.vstack([B, -(C.T @ D)]), F=np.hstack([D.T @ C, B.T]),
-                        DtD=D.T @ D)
+    E, F, DtD = np.vstack([B, -(C.T @ D)]), np.hstack([D.T @ C, B.T]), D.T @ D
+    return _RiccatiData(nw=nw, H0=H0, E=E, F=F, DtD=DtD, blocks=_diagonal_blocks(H0, E, F, DtD))
 
 
 @dataclass(frozen=True, eq=False)
@@ -122,13 +134,13 @@ def _modes(A, B, select) -> list[complex]:
     lam = np.linalg.eigvals(A)
     tol = 1e2 * _EPS * np.linalg.norm(A, 1)
     scale = np.linalg.norm(np.hstack([A, B]), 2)
-    n = A.shape[0]
-    bad = []
-    for mu in lam[select(lam, tol)]:
-        s = np.linalg.svd(np.hstack([A - mu * np.eye(n), B]), compute_uv=False)
-        if s[n - 1] <= _PBH_RTOL * scale:
-            bad.append(complex(mu))
-    return bad
+    n, mus = A.shape[0], lam[select(lam, tol)]
+    if not mus.size:
+        return []
+    pencils = np.concatenate([A - mus[:, None, None] * np.eye(n),
+                              np.broadcast_to(B, (mus.size,) + B.shape)], axis=2)
+    s = np.linalg.svd(pencils, compute_uv=False)  # one call for the stack [A − λI, B]
+    return [complex(mu) for mu, sk in zip(mus, s) if sk[n - 1] <= _PBH_RTOL * scale]
 
 
 def _unstable(lam, tol):
@@ -252,7 +264,9 @@ def _hamiltonian(r: _RiccatiData, ginv: float):
     sc[:nw] = ginv
     Rg = r.DtD * np.outer(sc, sc)
     Rg[:nw, :nw] -= np.eye(nw)
-    M = np.linalg.solve(Rg, sc[:, None] * r.F)   # [R⁻¹DᵀC, R⁻¹Bᵀ] in the scaled variables
+    _, _, M, info = lapack.dgesv(Rg, sc[:, None] * r.F)   # [R⁻¹DᵀC, R⁻¹Bᵀ], scaled variables
+    if info:
+        raise np.linalg.LinAlgError(f"R = DᵀD − diag(γ² I, 0) is singular at γ = {1 / ginv:.6g}")
     H = r.H0 - (r.E * sc) @ M
     return H, lambda X: -sc[:, None] * (M[:, :n] + M[:, n:] @ X)
 
@@ -261,41 +275,66 @@ def _no_sort(re, im):
     return 0
 
 
-def _stable_basis(H, what: str) -> np.ndarray:
+def _stable_basis(H, blocks, what: str) -> np.ndarray:
     """[U1; U2] spanning the stable invariant subspace of the Hamiltonian H (2n × 2n).
 
-    LAPACK's balancing (no permutation), an unordered real Schur form, the jω-axis test on its
-    eigenvalues, then a reordering (dtrsen) that moves the n stable eigenvalues first; the
-    stable set is chosen from the computed eigenvalues instead of by a Python callback per
-    eigenvalue (scipy's ``schur(sort=...)``), which cost more than the Schur form itself.
-    Raises _Infeasible when an eigenvalue is on the axis (|Re λ| ≤ 1e-8 |λ| + 1e2 eps max|λ|).
+    H is block diagonal up to a permutation (``blocks``, see ``_diagonal_blocks``: one block per
+    joint for the decoupled Chapter 2 plant), so its stable subspace is the direct sum of the
+    blocks'.  Per block: LAPACK's balancing (no permutation), an unordered real Schur form, then
+    a reordering (dtrsen) that moves the stable eigenvalues first, the stable set chosen from
+    the computed eigenvalues instead of by a Python callback per eigenvalue (scipy's
+    ``schur(sort=...)``, which cost more than the Schur form itself).  Raises _Infeasible when
+    an eigenvalue is on the axis (|Re λ| ≤ 1e-8 |λ| + 1e2 eps max|λ|) or n of them are not stable.
     """
     n = H.shape[0] // 2
-    Hb, _, _, scale, _ = lapack.dgebal(H, permute=0)
-    T, _, wr, wi, Z, _, info = lapack.dgees(_no_sort, Hb, overwrite_a=1)
+    forms = []
+    for idx in blocks:
+        Hb, _, _, scale, _ = lapack.dgebal(H[np.ix_(idx, idx)], permute=0)
+        T, _, wr, wi, Z, _, info = lapack.dgees(_no_sort, Hb, overwrite_a=1)
+        if info:
+            raise _Infeasible(f"the {what} Hamiltonian has eigenvalues on the jω axis")
+        forms.append((idx, scale, T, Z, wr, wi))
+    wr, wi = (np.concatenate([f[k] for f in forms]) for k in (4, 5))
     mod = np.hypot(wr, wi)
-    stable = wr < 0
-    if info or np.count_nonzero(stable) != n or np.any(
-            np.abs(wr) <= _AXIS_RTOL * mod + 1e2 * _EPS * mod.max()):
+    if np.count_nonzero(wr < 0) != n or np.any(np.abs(wr) <= _AXIS_RTOL * mod + 1e2 * _EPS * mod.max()):
         raise _Infeasible(f"the {what} Hamiltonian has eigenvalues on the jω axis")
-    _, Z, _, _, _, _, _, info = lapack.dtrsen(stable, T, Z, job="N", overwrite_t=1, overwrite_q=1)
-    if info:  # the reordering fails when stable and unstable eigenvalues are too close
-        raise _Infeasible(f"the {what} Hamiltonian has eigenvalues on the jω axis")
-    return scale[:, None] * Z[:, :n]
+    U, col = np.zeros((2 * n, n)), 0
+    for idx, scale, T, Z, wr, _ in forms:
+        stable = wr < 0
+        k = int(np.count_nonzero(stable))
+        if 0 < k < idx.size:
+            _, Z, _, _, _, _, _, info = lapack.dtrsen(stable, T, Z, job="N", overwrite_t=1,
+                                                      overwrite_q=1)
+            if info:  # the reordering fails when stable and unstable eigenvalues are too close
+                raise _Infeasible(f"the {what} Hamiltonian has eigenvalues on the jω axis")
+        U[idx, col:col + k] = scale[:, None] * Z[:, :k]
+        col += k
+    return U
+
+
+def _diagonal_blocks(H0, E, F, DtD) -> tuple[np.ndarray, ...]:
+    """Index sets of the diagonal blocks of every H = H0 − E R⁻¹ F whose R has the pattern of
+    DᵀD plus a diagonal: the connected components of that sparsity graph (R⁻¹ keeps the
+    blocks of R; entries outside the pattern are exact zeros at every γ)."""
+    _, labels = connected_components(DtD != 0, directed=False)
+    Rpat = (labels[:, None] == labels[None, :]).astype(float)
+    pattern = (H0 != 0) | ((E != 0).astype(float) @ Rpat @ (F != 0).astype(float) > 0)
+    count, labels = connected_components(pattern, directed=False)
+    return tuple(np.flatnonzero(labels == k) for k in range(count))
 
 
 def _stabilizing_solution(r: _RiccatiData, ginv: float, what: str):
     """X = U2 U1⁻¹ ≥ 0 of the γ-Riccati equation of ``r`` and its gain map, or _Infeasible."""
     H, gain = _hamiltonian(r, ginv)
-    U = _stable_basis(H, what)
+    U = _stable_basis(H, r.blocks, what)
     n = U.shape[1]
     U1, U2 = U[:n], U[n:]
-    sv = np.linalg.svd(U1, compute_uv=False)
+    sv = lapack.dgesdd(U1, compute_uv=0)[1]
     if sv[-1] <= 1e2 * _EPS * sv[0]:  # X∞ "at infinity": γ is at or below a singular point
         raise _Infeasible(f"the {what} Riccati equation has no stabilizing solution (U1 singular)")
-    X = np.linalg.solve(U1.T, U2.T).T
+    X = lapack.dgesv(U1.T, U2.T)[2].T
     X = 0.5 * (X + X.T)
-    ev = np.linalg.eigvalsh(X)
+    ev = lapack.dsyevd(X, compute_v=0)[0]
     if not _psd(ev):
         raise _Infeasible(f"{what} is not positive semidefinite (λ_min = {ev[0]:.3g})")
     return X, gain
@@ -313,11 +352,12 @@ def _riccatis(p: _Normalized, ginv: float) -> _Riccatis:
     Y, Fy = _stabilizing_solution(p.ydata, ginv, "Y∞")
     coupling = -np.inf
     if ginv > 0:
-        rho = float(np.max(np.abs(np.linalg.eigvals(X @ Y))))
+        wr, wi = lapack.dgeev(X @ Y, compute_vl=0, compute_vr=0)[:2]
+        rho = float(np.max(np.hypot(wr, wi)))
         coupling = np.log(rho * ginv**2) if rho > 0 else -np.inf
         if rho * ginv**2 >= 1.0:
             raise _Infeasible(f"ρ(X∞ Y∞) = {rho:.6g} ≥ γ² = {1 / ginv**2:.6g}", coupling)
-    return _Riccatis(X=X, Y=Y, F=Fx(X), L=Fy(Y).T, coupling=coupling)
+    return _Riccatis(X=X, Y=Y, x_gain=Fx, y_gain=Fy, coupling=coupling)
 
 
 def _bisection_level(lo: float, hi: float) -> float:
