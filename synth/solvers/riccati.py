@@ -379,6 +379,7 @@ def _gamma_iteration(p: _Normalized, lo: float, gmax: float, top: _Riccatis, rto
     """
     tested = {gmax: top}           # γ -> _Riccatis, or None where γ failed
     a, ca, b, cb = lo, None, gmax, top.coupling
+    prev = None                    # (γ, c) of the feasible level b replaced last
     step = np.log1p(0.125 * rtol)  # least distance of a regula falsi trial from a and b
     kept = None                    # the end of [a, b] the last test left in place
     lo_, hi_ = lo, gmax
@@ -387,7 +388,12 @@ def _gamma_iteration(p: _Normalized, lo: float, gmax: float, top: _Riccatis, rto
         trials = 0
         while a < mid < b:
             g = mid
-            if ca is None and b > 1e3 * a > 0:
+            if ca is None and prev is not None and np.isfinite(prev[1]) and np.isfinite(cb):
+                lp, lb = np.log(prev[0]), np.log(b)  # c extrapolated through the last two passes
+                r = np.exp(lb - cb * (lb - lp) / (cb - prev[1]))
+                if a * np.exp(step) < r < b * np.exp(-step):
+                    g = r
+            if ca is None and g == mid and b > 10 * a > 0:
                 g = a**0.75 * b**0.25  # a wide bracket: γ_opt is usually far below gmax
             elif ca is not None and np.isfinite(cb) and trials < 4:
                 la, lb = np.log(a), np.log(b)
@@ -403,7 +409,7 @@ def _gamma_iteration(p: _Normalized, lo: float, gmax: float, top: _Riccatis, rto
                 continue
             if kept == "a" and ca is not None:
                 ca *= 0.5
-            b, cb, kept = g, tested[g].coupling, "a"
+            prev, (b, cb, kept) = (b, cb), (g, tested[g].coupling, "a")
         if mid >= b:
             hi_ = mid
         else:
