@@ -18,7 +18,6 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 from scipy.linalg import lapack
-from scipy.sparse.csgraph import connected_components
 
 from synth.errors import (GammaRangeError, ImaginaryAxisZeroError, NotDetectableError,
                           NotStabilizableError, RankDeficientError, SynthesisError)
@@ -316,11 +315,22 @@ def _diagonal_blocks(H0, E, F, DtD) -> tuple[np.ndarray, ...]:
     """Index sets of the diagonal blocks of every H = H0 − E R⁻¹ F whose R has the pattern of
     DᵀD plus a diagonal: the connected components of that sparsity graph (R⁻¹ keeps the
     blocks of R; entries outside the pattern are exact zeros at every γ)."""
-    _, labels = connected_components(DtD != 0, directed=False)
+    labels = _components(DtD != 0)
     Rpat = (labels[:, None] == labels[None, :]).astype(float)
     pattern = (H0 != 0) | ((E != 0).astype(float) @ Rpat @ (F != 0).astype(float) > 0)
-    count, labels = connected_components(pattern, directed=False)
-    return tuple(np.flatnonzero(labels == k) for k in range(count))
+    labels = _components(pattern)
+    return tuple(np.flatnonzero(labels == k) for k in np.unique(labels))
+
+
+def _components(pattern) -> np.ndarray:
+    """Label of each node of the graph with adjacency ``pattern`` (made symmetric): the smallest
+    node of its connected component, from the transitive closure by repeated squaring."""
+    reach = (pattern | pattern.T | np.eye(pattern.shape[0], dtype=bool)).astype(float)
+    while True:
+        closure = (reach @ reach > 0).astype(float)
+        if np.array_equal(closure, reach):
+            return np.argmax(reach > 0, axis=1)
+        reach = closure
 
 
 def _stabilizing_solution(r: _RiccatiData, ginv: float, what: str):

@@ -21,10 +21,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import scipy.linalg as sla
 
 from synth.lti import StateSpace, hinf_norm, is_stable, lft
 from synth.plant import Plant
 from synth.problems.augmented import computed_torque_plant, performance_weight, uncertainty_weight
+from synth.solvers import riccati
 from synth.solvers.riccati import hinfsyn
 
 control = pytest.importorskip("control")
@@ -74,10 +76,14 @@ def check(P, estimate_attained=None):
     return ours, gamma_sly, achieved_sly
 
 
+def chapter2_plant():
+    return computed_torque_plant(np.diag([20, 30, 55.0]), np.diag([6, 8, 10.5]),
+                                 performance_weight(2.2, 0.44, 1e-5),
+                                 uncertainty_weight(100, 70, 1e-4), output_scale=100)
+
+
 def test_chapter2_plant():
-    P = computed_torque_plant(np.diag([20, 30, 55.0]), np.diag([6, 8, 10.5]),
-                              performance_weight(2.2, 0.44, 1e-5),
-                              uncertainty_weight(100, 70, 1e-4), output_scale=100)
+    P = chapter2_plant()
     ours, gamma_sly, achieved_sly = check(P, estimate_attained=True)
     assert gamma_sly == pytest.approx(0.50166, rel=1e-5)
     assert achieved_sly == pytest.approx(0.50166, rel=1e-5)
@@ -118,3 +124,78 @@ COMPLEIB = compleib()
 @pytest.mark.parametrize("name", sorted(n for n, P in COMPLEIB.items() if P.nx <= MAX_STATES))
 def test_compleib(name):
     check(COMPLEIB[name], estimate_attained=name not in ESTIMATE_BELOW_ACHIEVED)
+
+
+# ----- the γ test of the iteration against a full, independent one -------------------------
+
+AGREE_OUTSIDE = 1e-4  # |γ/γ_opt − 1| beyond which both decisions must agree
+
+
+def full_decision(P, gamma):
+    """ZDG Thm. 17.1 at γ from scipy's solve_continuous_are (QZ on the extended pencil, in the
+    plant's own coordinates): stabilizing X∞, Y∞ with small residuals, ≥ 0, ρ(X∞Y∞) < γ²."""
+    sols = []
+    for A, B, C, D, nw in ((P.A, P.B, P.C1, P.D[:P.nz], P.nw),
+                           (P.A.T, P.C.T, P.B1.T, P.D[:, :P.nw].T, P.nz)):
+        R = D.T @ D
+        R[:nw, :nw] -= gamma**2 * np.eye(nw)
+        try:
+            X = sla.solve_continuous_are(A, B, C.T @ C, R, s=C.T @ D)
+        except (np.linalg.LinAlgError, ValueError):
+            return False
+        gain = np.linalg.solve(R, B.T @ X + D.T @ C)
+        residual = A.T @ X + X @ A - gain.T @ R @ gain + C.T @ C
+        if np.linalg.norm(residual) > 1e-6 * (2 * np.linalg.norm(A.T @ X) + np.linalg.norm(C.T @ C)
+                                              + np.linalg.norm(gain.T @ R @ gain)):
+            return False  # what came back does not solve the equation: no stabilizing solution
+        poles = np.linalg.eigvals(A - B @ gain)
+        if np.any(poles.real >= -1e-8 * np.abs(poles)):  # a pole left on the jω axis
+            return False
+        ev = np.linalg.eigvalsh(0.5 * (X + X.T))
+        if ev[0] < -1e-8 * max(abs(ev[-1]), 1.0):
+            return False
+        sols.append(X)
+    return bool(np.max(np.abs(np.linalg.eigvals(sols[0] @ sols[1]))) < gamma**2)
+
+
+def level_decision(P, gamma):
+    """The test hinfsyn runs at one bisection level (block-wise Schur forms of the Hamiltonians)."""
+    p = riccati._normalize(*riccati._check_plant(P))
+    try:
+        riccati._riccatis(p, 1.0 / gamma)
+        return True
+    except riccati._Infeasible:
+        return False
+
+
+def plain_bisection(P, rtol):
+    """γ_bound of the plain geometric bisection, every level tested (hinfsyn before issue 14)."""
+    p = riccati._normalize(*riccati._check_plant(P))
+    lo, hi = riccati._d11_bound(p), 1e6
+    while hi > lo * (1 + rtol):
+        mid = np.sqrt(lo * hi) if lo > 0 else hi / 10
+        try:
+            riccati._riccatis(p, 1.0 / mid)
+            hi = mid
+        except riccati._Infeasible:
+            lo = mid
+    return hi
+
+
+SWEEP_PLANTS = {"chapter2": chapter2_plant(), **{f"seed{s}": random_plant(s) for s in range(24)},
+                **{n: P for n, P in COMPLEIB.items() if P.nx <= MAX_STATES}}
+
+
+@pytest.mark.parametrize("name", sorted(SWEEP_PLANTS))
+def test_level_decision_agrees_with_full_riccati_test(name):
+    """On a γ sweep around γ_opt the level test and the full test agree (outside ±1e-4 of γ_opt)
+    and pass above γ_opt, and hinfsyn, which decides most levels from its bracket, stops where
+    the plain bisection testing every level stops.  Below γ_opt both tests may pass again on
+    an island (seed13: on [1.19, 1.31], under γ_opt = 1.351, Y∞ ≥ 0 exists with X∞ = 0), which
+    neither bisection visits."""
+    P = SWEEP_PLANTS[name]
+    assert hinfsyn(P, rtol=RTOL).gamma_bound == plain_bisection(P, RTOL)
+    gamma_opt = hinfsyn(P, rtol=1e-7).gamma_bound
+    offsets = np.geomspace(AGREE_OUTSIDE, 0.9, 9)
+    for gamma in gamma_opt * np.concatenate([1 - offsets, 1 + offsets]):
+        assert level_decision(P, gamma) == full_decision(P, gamma) >= (gamma > gamma_opt), gamma
