@@ -10,9 +10,12 @@ calls SB10AD with gtol = 0, i.e. SLICOT's default sqrt(eps)):
 2. SB10AD called directly (the routine python-control wraps) with gtol = 1e-2 vs ours at
    rtol = 1e-2, the default of our hinfsyn.
 
-Times are medians over ``--repeats`` runs; ours include computing the achieved norm.  Columns
-γ are each solver's reported γ (ours: γ_bound, SLICOT: its estimate) and ‖T‖ the achieved
-closed-loop H∞ norm of each controller by lti.hinf_norm (inf: the loop is unstable).
+Times are medians over ``--repeats`` runs; ours include computing the achieved norm.  Column
+"tests" is the number of γ levels our iteration solved the Riccati pair at (the plain bisection
+it reproduces solves one per level: 31 on the Chapter 2 plant at sqrt(eps)).  Columns γ are
+each solver's reported γ (ours: γ_bound, SLICOT: its estimate) and ‖T‖ the achieved
+closed-loop H∞ norm of each controller by lti.hinf_norm (inf: the loop is unstable).  The last
+line of each table is the median ratio over the plants.
 BLAS runs single-threaded: on these small matrices threads only add contention noise.
 """
 
@@ -76,16 +79,19 @@ def python_control(P, gtol):
 
 def table(title, rtol, gtol, repeats, max_states):
     print(f"\n{title}")
-    head = (f"{'plant':<10}{'n':>4}{'ours ms':>9}{'SLICOT ms':>11}{'ratio':>7}"
+    head = (f"{'plant':<10}{'n':>4}{'tests':>6}{'ours ms':>9}{'SLICOT ms':>11}{'ratio':>7}"
             f"{'γ ours':>14}{'γ SLICOT':>14}{'‖T‖ ours':>14}{'‖T‖ SLICOT':>14}")
     print(head)
     print("-" * len(head))
+    ratios = []
     for name, P in plants(max_states):
         t_ours, sol = median_time(lambda: hinfsyn(P, rtol=rtol), 2 * repeats + 1)
         t_pc, (gamma_pc, K_pc) = median_time(lambda: python_control(P, gtol), repeats)
-        print(f"{name:<10}{P.nx:>4}{1e3 * t_ours:>9.1f}{1e3 * t_pc:>11.1f}{t_pc / t_ours:>7.1f}"
-              f"{sol.gamma_bound:>14.8g}{gamma_pc:>14.8g}{sol.gamma:>14.8g}{achieved(P, K_pc):>14.8g}",
-              flush=True)
+        ratios.append(t_pc / t_ours)
+        print(f"{name:<10}{P.nx:>4}{sol.iterations:>6}{1e3 * t_ours:>9.1f}{1e3 * t_pc:>11.1f}"
+              f"{t_pc / t_ours:>7.1f}{sol.gamma_bound:>14.8g}{gamma_pc:>14.8g}{sol.gamma:>14.8g}"
+              f"{achieved(P, K_pc):>14.8g}", flush=True)
+    print(f"{'median':<10}{'':>4}{'':>6}{'':>9}{'':>11}{statistics.median(ratios):>7.1f}")
 
 
 def main():
