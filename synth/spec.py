@@ -9,9 +9,13 @@ read so that :meth:`Section.finish` can refuse unknown ones.
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 import math
+import os
 import re
+import stat
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable
@@ -22,12 +26,18 @@ import yaml
 from synth.errors import SpecError
 
 MAX_SPEC_BYTES = 1_000_000
+#: Deepest nesting of mappings and lists a spec may have (the bundled specs use 6).
+MAX_SPEC_DEPTH = 64
+#: Largest side of a matrix written in the spec shorthand (a flat list of k numbers is k x k).
+MAX_MATRIX_SIDE = 2_000
+_HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 _MISSING = object()
 
 
-class _SpecLoader(yaml.SafeLoader):
-    """PyYAML's safe loader that also reads exponent floats without a dot or an exponent sign
-    (``1e-3``, ``1.0e6``) as numbers: YAML 1.1 makes them strings, YAML 1.2 and users do not."""
+class _SpecLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
+    """PyYAML's safe loader (libyaml's C parser where PyYAML was built with it) that also reads
+    exponent floats without a dot or an exponent sign (``1e-3``, ``1.0e6``) as numbers: YAML
+    1.1 makes them strings, YAML 1.2 and users do not."""
 
 
 _SpecLoader.add_implicit_resolver(
@@ -64,14 +74,16 @@ class Spec:
 
 
 def load_spec(path: str | Path) -> Spec:
-    """Read and parse a spec file; see :func:`parse_spec`."""
+    """Read and parse a spec file; see :func:`parse_spec`.
+
+    Only a regular file is read (a FIFO or a device such as ``/dev/zero`` is refused without
+    blocking), and never more than ``MAX_SPEC_BYTES`` + 1 bytes of it.
+    """
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise SpecError(f"cannot read spec: {exc.strerror}", file=str(path)) from None
-    if len(raw) > MAX_SPEC_BYTES:
-        raise SpecError(f"spec is {len(raw)} bytes, more than the {MAX_SPEC_BYTES} allowed", file=str(path))
+    raw = _spec_bytes(path)
+    if raw.startswith(_HDF5_SIGNATURE):
+        raise SpecError("is an HDF5 file (an artifact?), not a YAML spec", file=str(path),
+                        expected="a spec.yaml; 'synth show' or 'synth verify' read artifacts")
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -79,14 +91,45 @@ def load_spec(path: str | Path) -> Spec:
     return parse_spec(text, str(path))
 
 
-def parse_spec(text: str, file: str = "<spec>") -> Spec:
-    """Parse spec text into a :class:`Spec` whose top level is a mapping with a ``kind``."""
+def _spec_bytes(path: Path) -> bytes:
+    """At most ``MAX_SPEC_BYTES`` bytes of the regular file at ``path``; a SpecError otherwise."""
     try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except OSError as exc:
+        raise SpecError(f"cannot read spec: {exc.strerror}", file=str(path)) from None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            what = "a folder" if stat.S_ISDIR(info.st_mode) else "not a regular file (a device, FIFO or socket)"
+            raise SpecError(f"cannot read spec: {what}", file=str(path), expected="a spec file")
+        raw = os.read(fd, MAX_SPEC_BYTES + 1)
+    except OSError as exc:
+        raise SpecError(f"cannot read spec: {exc.strerror}", file=str(path)) from None
+    finally:
+        os.close(fd)
+    if len(raw) > MAX_SPEC_BYTES:
+        raise SpecError(f"spec is {max(info.st_size, len(raw))} bytes, more than the {MAX_SPEC_BYTES} allowed",
+                        file=str(path))
+    return raw
+
+
+def parse_spec(text: str, file: str = "<spec>") -> Spec:
+    """Parse spec text into a :class:`Spec` whose top level is a mapping with a ``kind``.
+
+    Nesting deeper than ``MAX_SPEC_DEPTH``, anchors and aliases, duplicate and non-string
+    keys, and integers beyond the float range are refused.
+    """
+    try:
+        _refuse_deep_nesting(text, file)
         _refuse_anchors(text, file)
-        node = yaml.compose(text, Loader=_SpecLoader)
-        lines: dict = {}
-        _index_lines(node, (), lines, file)
-        data = yaml.load(text, Loader=_SpecLoader)  # safe: _SpecLoader is a yaml.SafeLoader
+        loader = _SpecLoader(text)
+        try:
+            node = loader.get_single_node()
+            lines: dict = {}
+            _index_lines(node, (), lines, file)
+            data = None if node is None else loader.construct_document(node)
+        finally:
+            loader.dispose()
     except SpecError:
         raise
     except yaml.MarkedYAMLError as exc:
@@ -98,7 +141,53 @@ def parse_spec(text: str, file: str = "<spec>") -> Spec:
     if not isinstance(data, dict):
         raise SpecError("a spec must be a mapping of keys to values", file=file, line=1,
                         expected="'kind: ...' and the kind's sections")
-    return Spec(file, text, data, lines)
+    spec = Spec(file, text, data, lines)
+    _refuse_huge_integers(spec, data, ())
+    return spec
+
+
+def _refuse_deep_nesting(text: str, file: str) -> None:
+    """Refuse text nested deeper than ``MAX_SPEC_DEPTH`` before any YAML parser sees it.
+
+    A cheap over-estimate per line: the open indentation levels, the compact ``- `` / ``? ``
+    indicators that start the line, and the flow brackets still open (outside comments and
+    quoted scalars).  Deep nesting costs a YAML parser time and recursion, never a spec.
+    """
+    indents, flow = [0], 0
+    for number, line in enumerate(text.splitlines(), 1):
+        body = line.lstrip(" ")
+        if not body or body.startswith("#"):
+            continue
+        indent = len(line) - len(body)
+        while indents[-1] > indent:
+            indents.pop()
+        if indent > indents[-1]:
+            indents.append(indent)
+        flow, deepest = _flow_depths(body, flow)
+        compact = len(re.match(r"(?:[-?](?: +|$))*", body).group(0).split())
+        if len(indents) + compact + deepest > MAX_SPEC_DEPTH:
+            raise SpecError(f"nesting deeper than {MAX_SPEC_DEPTH} levels", file=file, line=number,
+                            expected=f"mappings and lists nested at most {MAX_SPEC_DEPTH} deep")
+
+
+def _flow_depths(body: str, depth: int) -> tuple[int, int]:
+    """The flow-bracket depth after ``body`` and the deepest within it, starting from ``depth``;
+    a quote opens a quoted scalar only where a token starts, and it ends with its line."""
+    deepest, quote, previous = depth, None, " "
+    for char in body:
+        if quote:
+            quote = None if char == quote else quote
+        elif char in "'\"" and previous in " \t[{,:":
+            quote = char
+        elif char == "#" and previous in " \t":
+            break
+        elif char in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif char in "]}":
+            depth = max(depth - 1, 0)
+        previous = char
+    return depth, deepest
 
 
 def _refuse_anchors(text: str, file: str) -> None:
@@ -108,6 +197,17 @@ def _refuse_anchors(text: str, file: str) -> None:
         if isinstance(event, yaml.AliasEvent) or getattr(event, "anchor", None):
             raise SpecError("YAML aliases and anchors are not allowed in specs", file=file,
                             line=event.start_mark.line + 1)
+
+
+def _refuse_huge_integers(spec: Spec, value, path: tuple) -> None:
+    """Refuse integers beyond the float range: no spec number needs one, and every reader
+    that converts it to float would overflow."""
+    if isinstance(value, (dict, list)):
+        for key, item in (value.items() if isinstance(value, dict) else enumerate(value)):
+            _refuse_huge_integers(spec, item, path + (key,))
+    elif _is_number(value) and isinstance(value, int) and abs(value) > sys.float_info.max:
+        raise spec.error("an integer beyond the float range is not a finite number", path,
+                         f"a finite number, of magnitude at most {sys.float_info.max:g}")
 
 
 def _index_lines(node, path: tuple, lines: dict, file: str) -> None:
@@ -141,13 +241,20 @@ class Section:
         if not isinstance(value, dict):
             raise spec.error(f"expected a mapping, got {_describe(value)}", path, "a mapping of keys")
         self.value = value
-        self._read: set = set()
+        self._read: set = set()         # keys an accessor read
+        self._asked: set = set()        # keys the schema asked about with has()
 
     # -- generic -----------------------------------------------------------------------
     def error(self, message: str, key: str | int | None = None, expected: str | None = None) -> SpecError:
+        """A located error; a misspelled key here (an unknown key close to one the schema read
+        or asked about and did not find) is reported instead, since it is the likely cause."""
+        typo = self._misspelled()
+        if typo is not None:
+            return self._unknown_key_error(*typo)
         return self.spec.error(message, self.path + (() if key is None else (key,)), expected)
 
     def has(self, key: str) -> bool:
+        self._asked.add(key)
         return key in self.value
 
     def raw(self, key: str, default: Any = _MISSING) -> Any:
@@ -164,12 +271,28 @@ class Section:
         return Section(self.spec, self.path + (key,), value)
 
     def finish(self, also_allowed: Iterable[str] = ()) -> None:
-        """Refuse keys that no accessor read (typos, unsupported options)."""
-        unknown = sorted(set(self.value) - self._read - set(also_allowed))
+        """Refuse keys that no accessor read (typos, unsupported options), naming the closest
+        valid key."""
+        self._read |= set(also_allowed)
+        unknown = sorted(set(self.value) - self._read, key=str)
         if unknown:
-            allowed = sorted(self._read | set(also_allowed))
-            raise self.error(f"unknown key '{unknown[0]}'", unknown[0],
-                             "one of: " + ", ".join(allowed) if allowed else "no keys here")
+            raise self._unknown_key_error(unknown[0], _closest(unknown[0], self._read))
+
+    def _misspelled(self) -> tuple | None:
+        """(unknown key, the absent known key it is closest to), if a key looks misspelled."""
+        known = self._read | self._asked
+        absent = [k for k in known if k not in self.value]
+        for key in sorted(set(self.value) - known, key=str):
+            match = _closest(key, absent)
+            if match is not None:
+                return key, match
+        return None
+
+    def _unknown_key_error(self, key, match: str | None) -> SpecError:
+        hint = f" (did you mean '{match}'?)" if match is not None else ""
+        allowed = sorted(self._read)
+        return self.spec.error(f"unknown key '{key}'{hint}", self.path + (key,),
+                               "one of: " + ", ".join(allowed) if allowed else "no keys here")
 
     # -- scalars -----------------------------------------------------------------------
     def number(self, key: str, default: Any = _MISSING, *, min: float | None = None,
@@ -217,10 +340,10 @@ class Section:
         if not isinstance(value, list) or not value:
             raise self.error(f"expected a list of numbers, got {_describe(value)}", key,
                              f"a list of {length or 'n'} numbers")
+        if length is not None and len(value) != length:
+            raise self.error(f"expected {length} entries, got {len(value)}", key, f"{length} numbers")
         out = np.array([self._check_number(v, (key, i), min, None, strict_min, unit)
                         for i, v in enumerate(value)])
-        if length is not None and out.size != length:
-            raise self.error(f"expected {length} entries, got {out.size}", key, f"{length} numbers")
         return np.deg2rad(out) if degrees else out
 
     def matrix(self, key: str, shape: tuple[int | None, int | None] = (None, None),
@@ -324,7 +447,11 @@ class Section:
 
     # -- helpers -----------------------------------------------------------------------
     def _matrix_value(self, value, where: tuple, shape, label: str) -> np.ndarray:
-        """The matrix shorthand of ``value`` found at ``where``; ``label`` prefixes messages."""
+        """The matrix shorthand of ``value`` found at ``where``; ``label`` prefixes messages.
+
+        The shape is checked against ``shape`` and ``MAX_MATRIX_SIDE`` before the matrix is
+        built (a flat list of k numbers would otherwise allocate k x k).
+        """
         rows, cols = shape
         expected = (f"a {rows or 'r'}x{cols or 'c'} matrix: a scalar (times identity), "
                     "a list (diagonal) or a list of rows")
@@ -336,19 +463,32 @@ class Section:
             return self._check_number(value, where, None, None, False, "") * np.eye(size)
         if not isinstance(value, list) or not value:
             raise self.spec.error(f"{label}expected a matrix, got {_describe(value)}", at, expected)
-        if all(_is_number(v) for v in value):
-            mat = np.diag([self._check_number(v, where + (i,), None, None, False, "") for i, v in enumerate(value)])
-        elif all(isinstance(r, list) for r in value):
-            width = len(value[0])
-            if width == 0 or any(len(r) != width for r in value):
-                raise self.spec.error(f"{label}rows have different lengths", at, expected)
-            mat = np.array([[self._check_number(v, where + (i, j), None, None, False, "")
-                             for j, v in enumerate(r)] for i, r in enumerate(value)])
-        else:
-            raise self.spec.error(f"{label}mixes numbers and rows", at, expected)
-        if (rows is not None and mat.shape[0] != rows) or (cols is not None and mat.shape[1] != cols):
-            raise self.spec.error(f"{label}has shape {_shape_text(mat)}", at, expected)
-        return mat
+        if not any(isinstance(v, list) for v in value):
+            self._check_matrix_shape((len(value), len(value)), shape, at, label, expected)
+            return np.diag([self._matrix_entry(v, where + (i,), f"{label}entry [{i}]") for i, v in enumerate(value)])
+        for i, row in enumerate(value):
+            if not isinstance(row, list):
+                problem = "mixes numbers and rows" if _is_number(row) else f"row {i} is {_describe(row)}, not a list"
+                raise self.spec.error(f"{label}{problem}", at + (i,), expected)
+        width = len(value[0])
+        if width == 0 or any(len(r) != width for r in value):
+            raise self.spec.error(f"{label}rows have different lengths", at, expected)
+        self._check_matrix_shape((len(value), width), shape, at, label, expected)
+        return np.array([[self._matrix_entry(v, where + (i, j), f"{label}entry [{i}][{j}]")
+                          for j, v in enumerate(r)] for i, r in enumerate(value)])
+
+    def _check_matrix_shape(self, got: tuple[int, int], shape, at: tuple, label: str, expected: str) -> None:
+        if any(want is not None and n != want for n, want in zip(got, shape)):
+            raise self.spec.error(f"{label}has shape {got[0]}x{got[1]}", at, expected)
+        if max(got) > MAX_MATRIX_SIDE:
+            raise self.spec.error(f"{label}has shape {got[0]}x{got[1]}, larger than {MAX_MATRIX_SIDE} "
+                                  f"on a side", at, expected)
+
+    def _matrix_entry(self, value, where: tuple, name: str) -> float:
+        """One matrix entry as a float; ``name`` ("entry [1][2]") locates it in messages."""
+        if not _is_number(value):
+            raise self.spec.error(f"{name} is {_describe(value)}, not a number", self.path + where, "a number")
+        return self._check_number(value, where, None, None, False, "")
 
     def _square_matrix(self, value, key: str, size: int | None, expected: str) -> np.ndarray:
         mat = self._matrix_value(value, (key,), (size, size), "")
@@ -373,6 +513,14 @@ class Section:
             raise self.spec.error(f"{value:g} is out of range", self.path + where,
                                   _range_text(min, max, strict_min) + unit_text)
         return value
+
+
+def _closest(key, candidates: Iterable) -> str | None:
+    """The candidate key ``key`` most likely misspells, if one is close (difflib's ratio >= 0.7)."""
+    if not isinstance(key, str):
+        return None
+    found = difflib.get_close_matches(key, sorted(c for c in candidates if isinstance(c, str)), n=1, cutoff=0.7)
+    return found[0] if found else None
 
 
 def _is_number(value: Any) -> bool:

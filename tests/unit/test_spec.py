@@ -380,7 +380,7 @@ def test_finish_refuses_an_unknown_key_naming_it_and_the_allowed_ones():
     assert "unknown key 'rtoll'" in err.message
     assert err.path == "gamma.rtoll" and err.line == 5
     assert err.expected == "one of: max, min, rtol"
-    assert str(err) == ("test.yaml:5 at 'gamma.rtoll': unknown key 'rtoll' "
+    assert str(err) == ("test.yaml:5 at 'gamma.rtoll': unknown key 'rtoll' (did you mean 'rtol'?) "
                         "(expected one of: max, min, rtol)")
 
 
