@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import fcntl
 import os
 import tempfile
 from contextlib import contextmanager
@@ -12,6 +13,9 @@ import numpy as np
 
 from runtime.artifact import FORMAT, FORMAT_VERSION, HASH_ATTR, Group, content_hash, normalize
 from synth import __version__
+
+#: The suffix of the temporary file an artifact is written to before its rename.
+TEMPORARY_SUFFIX = ".tmp"
 
 
 def new_root(kind: str, name: str, spec_sha256: str, verified: bool) -> Group:
@@ -30,7 +34,7 @@ def write_artifact(path: str | Path, root: Group) -> str:
     path = Path(path)
     root.attrs[HASH_ATTR] = content_hash(root)
     with atomic_path(path) as tmp:
-        with h5py.File(tmp, "w", track_order=False) as handle:
+        with h5py.File(tmp, "w", track_order=False, locking=False) as handle:   # atomic_path locks it
             _write_group(handle, root)
     return root.attrs[HASH_ATTR]
 
@@ -39,20 +43,56 @@ def write_artifact(path: str | Path, root: Group) -> str:
 def atomic_path(path: Path):
     """A temporary path beside ``path``, renamed onto it when the block succeeds, removed if not.
 
+    The temporary file is locked while it is written, so that :func:`remove_stale_temporaries`
+    of a later build can tell it from the leftover of a killed one.  The file is fsynced before
+    the rename and the folder after it, so a power loss leaves the old artifact or the new one.
     The file gets the permissions a plain ``open`` would give (mkstemp's are owner-only).
     """
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
+    remove_stale_temporaries(path.parent)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=TEMPORARY_SUFFIX, dir=path.parent)
     try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
         yield tmp
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)
+        os.fsync(fd)
         os.replace(tmp, path)
+        _fsync_folder(path.parent)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+    finally:
+        os.close(fd)
+
+
+def remove_stale_temporaries(folder: Path) -> list[Path]:
+    """Remove the temporary files (``.NAME.*.tmp``) that killed builds left in ``folder``: those
+    no live build holds locked.  Returns the paths removed."""
+    removed = []
+    for tmp in folder.glob(f".*{TEMPORARY_SUFFIX}"):
+        try:
+            fd = os.open(tmp, os.O_RDONLY | os.O_NOFOLLOW)
+        except OSError:             # gone meanwhile, a symbolic link, or not ours to read
+            continue
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            tmp.unlink()
+            removed.append(tmp)
+        except OSError:             # locked: a build is writing it
+            pass
+        finally:
+            os.close(fd)
+    return removed
+
+
+def _fsync_folder(folder: Path) -> None:
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 def _write_group(handle, group: Group) -> None:

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
 
+import numpy as np
+
 from runtime import controller_from_artifact
 from runtime.artifact import Artifact, Group
+from runtime.errors import ArtifactError, ExpressionError
 from runtime.sim import run
 from runtime.stored import result_to_items, robot_to_group, scenario_to_group
 from synth.artifact import new_root, write_artifact
@@ -16,9 +20,20 @@ from synth.kinds import KINDS
 from synth.spec import Spec, load_spec
 
 
+#: What a numerical breakdown deep in a solver, a verifier or a simulation raises: numpy's and
+#: scipy's errors on singular, overflowing or non-finite arrays ("must not contain infs or NaNs").
+NUMERICAL_ERRORS = (np.linalg.LinAlgError, FloatingPointError, OverflowError, ZeroDivisionError, ValueError)
+#: The toolbox's own errors, which are ValueErrors too and pass through the stage boundaries.
+OWN_ERRORS = (SpecError, ArtifactError, ExpressionError)
+#: Longest artifact name: with the temporary file's prefix and suffix it stays under the
+#: 255-byte file-name limit of common file systems.
+MAX_NAME_LENGTH = 100
+
+
 @dataclass
 class BuildReport:
-    """What one build produced, for the CLI to print."""
+    """What one build produced, for the CLI to print; ``diverged`` maps each simulation case
+    whose run broke down to the reason."""
 
     spec: str
     artifact: str
@@ -27,6 +42,15 @@ class BuildReport:
     passed: bool
     failed_checks: list = field(default_factory=list)
     indexes: dict = field(default_factory=dict)
+    diverged: dict = field(default_factory=dict)
+
+
+@dataclass
+class Simulated:
+    """The indexes of each case that ran, and the reason of each case that diverged."""
+
+    indexes: dict
+    diverged: dict
 
 
 def kind_of(spec: Spec):
@@ -40,57 +64,114 @@ def kind_of(spec: Spec):
 def artifact_path(spec: Spec, out_dir: Path) -> Path:
     name = spec.root.raw("name")
     if not isinstance(name, str) or not name or not all(c.isalnum() or c in "_-." for c in name) \
-            or name.startswith("."):
-        raise spec.error(f"name {name!r} cannot name a file", ("name",),
-                         "letters, digits, '_', '-', '.' (not starting with '.')")
+            or name.startswith(".") or len(name) > MAX_NAME_LENGTH:
+        raise spec.error(f"name {_shortened(name)} cannot name a file", ("name",),
+                         f"at most {MAX_NAME_LENGTH} letters, digits, '_', '-', '.' (not starting with '.')")
     return out_dir / f"{name}.h5"
 
 
+def _shortened(name) -> str:
+    text = repr(name)
+    return text if len(text) <= 60 else f"{text[:40]}... ({len(name)} characters)"
+
+
+def check_out_dir(out_dir: Path) -> None:
+    """Refuse an output folder that is a file, or that cannot be created or written to."""
+    existing = out_dir
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise SpecError(f"cannot write artifacts under {existing}: not a folder", file=str(out_dir),
+                        expected="an output folder (--out)")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise SpecError(f"cannot write artifacts in {existing}: permission denied", file=str(out_dir),
+                        expected="a writable output folder (--out)")
+
+
+def read_problem(kind, spec: Spec):
+    """The kind's problem read from ``spec``; numbers too extreme to build it are a SpecError."""
+    try:
+        return kind.read_problem(spec)
+    except OWN_ERRORS:
+        raise
+    except NUMERICAL_ERRORS as exc:
+        raise spec.error(f"the numbers are too extreme or badly scaled to set up the problem "
+                         f"({_reason(exc)})", (), "numbers of moderate magnitude") from None
+
+
+def staged(stage: str, function, *args):
+    """``function(*args)``, a numerical breakdown in it turned into a SynthesisError naming the
+    pipeline ``stage`` (solve, certify, simulate)."""
+    try:
+        return function(*args)
+    except OWN_ERRORS:
+        raise
+    except NUMERICAL_ERRORS as exc:
+        raise SynthesisError(f"{stage} broke down: the numbers are too extreme or badly scaled "
+                             f"({_reason(exc)}); rescale the plant, gains or weights") from None
+
+
+def _reason(exc: Exception) -> str:
+    return f"{type(exc).__name__}: {str(exc)[:200]}" if str(exc) else type(exc).__name__
+
+
 def build(spec_path: str | Path, out_dir: str | Path) -> BuildReport:
-    """Build one spec into ``out_dir/<name>.h5``; raises SpecError or SynthesisError."""
+    """Build one spec into ``out_dir/<name>.h5``; raises SpecError or SynthesisError.
+
+    A certified design whose simulation diverges is written flagged unverified, with a failed
+    check ``simulation_<case>_finite`` in its certificate, so that it can be inspected.
+    """
     spec = load_spec(spec_path)
     kind = kind_of(spec)
     path = artifact_path(spec, Path(out_dir))
-    problem = kind.read_problem(spec)
-    solution = kind.solve(problem)
-    cert = kind.certify(problem, solution)
+    check_out_dir(Path(out_dir))
+    problem = read_problem(kind, spec)
+    solution = staged("solve", kind.solve, problem)
+    cert = staged("certify", kind.certify, problem, solution)
     root = new_root(kind.name, spec.root.raw("name"), spec.sha256, cert.passed)
     root.items["spec"] = spec.text
     kind.store(problem, solution, root)
-    root.items["certificate"] = cert.to_group()
-    indexes = {}
+    simulated = Simulated({}, {})
     plan = getattr(problem, "simulation", None)
     if plan is not None and cert.passed:
         extra = None if kind.indexes is None else partial(kind.indexes, problem, solution)
-        indexes = simulate_into(root, plan, str(path), extra)
+        simulated = staged("simulate", simulate_into, root, plan, str(path), extra)
+        for case, reason in simulated.diverged.items():
+            cert.checks[f"simulation_{case}_finite"] = False
+            cert.notes.append(f"simulation case '{case}' diverged: {reason}")
+        root.attrs["verified"] = cert.passed
+    root.items["certificate"] = cert.to_group()
     write_artifact(path, root)
     return BuildReport(str(spec_path), str(path), kind.name, kind.describe(problem, solution, cert),
-                       cert.passed, cert.failed_checks, indexes)
+                       cert.passed, cert.failed_checks, simulated.indexes, simulated.diverged)
 
 
-def simulate_into(root: Group, plan, path: str, extra_indexes=None) -> dict:
+def simulate_into(root: Group, plan, path: str, extra_indexes=None) -> Simulated:
     """Run every case of ``plan`` with the controller the runtime reads from ``root``.
 
     ``extra_indexes(plant, result) -> dict``, if given (the kind's ``indexes`` hook bound to
     its problem and solution), adds indexes to the standard ones of each case.  A run that
-    diverges is a SynthesisError naming the case: the design does not hold on that scenario.
+    breaks down numerically is recorded as diverged, with the reason, and stores no data.
     """
     controller = controller_from_artifact(Artifact(path, root))
     group = root.group("simulation")
     group.items["plant"] = robot_to_group(plan.plant)
-    indexes = {}
+    simulated = Simulated({}, {})
     for name, scenario in plan.cases:
         try:
             result = run(controller, plan.plant, scenario)
-        except FloatingPointError as exc:
-            raise SynthesisError(f"simulation case '{name}' diverged: {exc}") from None
+        except OWN_ERRORS:
+            raise
+        except NUMERICAL_ERRORS as exc:
+            simulated.diverged[name] = _reason(exc)
+            continue
         case_indexes = dict(result.indexes)
         if extra_indexes is not None:
             case_indexes.update(extra_indexes(plan.plant, result))
         case = Group(dict(case_indexes), {**result_to_items(result), "scenario": scenario_to_group(scenario)})
         group.items[name] = case
-        indexes[name] = case_indexes
-    return indexes
+        simulated.indexes[name] = case_indexes
+    return simulated
 
 
 def specs_in(target: str | Path) -> list[Path]:

@@ -14,6 +14,7 @@ import numpy as np
 
 from runtime.artifact import read_artifact
 from runtime.errors import ArtifactError, ExpressionError
+from synth import __version__
 from synth.errors import SpecError, SynthesisError
 
 EXIT_OK, EXIT_NO_SOLUTION, EXIT_BAD_INPUT = 0, 1, 2
@@ -39,6 +40,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="synth", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"synth {__version__}")
     sub = parser.add_subparsers(required=True, metavar="COMMAND")
 
     p = sub.add_parser("build", help="build artifacts from specs (files or folders)")
@@ -50,12 +52,12 @@ def _parser() -> argparse.ArgumentParser:
                    help="build on the Dask distributed cluster at ADDRESS (tcp://host:8786)")
     p.set_defaults(run=_build)
 
-    p = sub.add_parser("verify", help="recompute certificates from artifacts alone")
-    p.add_argument("artifacts", nargs="+", metavar="ARTIFACT")
+    p = sub.add_parser("verify", help="recompute certificates from artifacts alone (files or folders)")
+    p.add_argument("artifacts", nargs="+", metavar="ARTIFACT|DIR")
     p.set_defaults(run=_verify)
 
-    p = sub.add_parser("show", help="print an artifact's summary")
-    p.add_argument("artifact")
+    p = sub.add_parser("show", help="print artifacts' summaries (files or folders)")
+    p.add_argument("artifacts", nargs="+", metavar="ARTIFACT|DIR")
     p.set_defaults(run=_show)
 
     p = sub.add_parser("simulate", help="run an artifact's (or a spec's) simulation cases")
@@ -147,7 +149,13 @@ def _build_one(job: BuildJob) -> tuple[int, str]:
         return EXIT_BAD_INPUT, f"error: {exc}"
     except SynthesisError as exc:
         return EXIT_NO_SOLUTION, f"no solution: {spec}: {exc}"
-    verdict = "certificate passed" if report.passed else "certificate FAILED: " + ", ".join(report.failed_checks)
+    if report.diverged:
+        verdict = ("the certified design diverged in simulation case " + ", ".join(
+            f"'{case}' ({reason})" for case, reason in report.diverged.items()) + "; written unverified")
+    elif report.passed:
+        verdict = "certificate passed"
+    else:
+        verdict = "certificate FAILED: " + ", ".join(report.failed_checks)
     lines = [f"{report.kind} {Path(report.artifact).stem}: {report.result}; {verdict}", f"  wrote {report.artifact}"]
     for case, idx in report.indexes.items():
         extra = "".join(f"   {k} = {v:.4g}" for k, v in sorted(idx.items()) if k not in ("L2", "E_tau", "t_r"))
@@ -159,7 +167,7 @@ def _verify(args) -> int:
     from synth.kinds import KINDS
 
     worst = EXIT_OK
-    for path in args.artifacts:
+    for path in artifacts_in(args.artifacts):
         artifact = read_artifact(path, allow_unverified=True)
         kind = KINDS.get(artifact.kind)
         if kind is None:
@@ -171,8 +179,11 @@ def _verify(args) -> int:
                       if k in stored and not np.isclose(float(stored[k]), v, rtol=1e-6, atol=1e-12)
                       and not (np.isinf(v) and np.isinf(float(stored[k])))]
         ok = cert.passed and bool(stored.get("passed")) and not mismatched
+        failed_at_build = [k[len("check_"):] for k, v in stored.items() if k.startswith("check_") and not v]
         if cert.passed and mismatched:
             detail = "stored figures differ: " + ", ".join(mismatched)
+        elif cert.passed and not ok:
+            detail = "failed when built: " + ", ".join(failed_at_build)
         elif cert.passed:
             detail = "all checks pass"
         else:
@@ -185,8 +196,23 @@ def _verify(args) -> int:
 def _show(args) -> int:
     from synth.show import describe
 
-    print(describe(read_artifact(args.artifact, allow_unverified=True)))
+    for path in artifacts_in(args.artifacts):
+        print(describe(read_artifact(path, allow_unverified=True)))
     return EXIT_OK
+
+
+def artifacts_in(targets: list[str]) -> list[str]:
+    """Artifact files, each folder among ``targets`` replaced by its ``*.h5`` files (sorted)."""
+    found = []
+    for target in map(Path, targets):
+        if target.is_dir():
+            inside = sorted(target.glob("*.h5"))
+            if not inside:
+                raise ArtifactError(f"no *.h5 artifacts in folder {target}")
+            found.extend(map(str, inside))
+        else:
+            found.append(str(target))
+    return found
 
 
 def _simulate(args) -> int:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from kind_spec_helpers import (built, extremes_survive, read, rewritten, round_trip, set_attr,
+from kind_spec_helpers import (built, dump, extremes_survive, read, rewritten, round_trip, set_attr,
                                set_item, with_changes)
 
 import runtime
@@ -237,12 +237,23 @@ def test_projection_is_active_and_holds_for_a_tight_region(tmp_path):
     assert np.abs(result.q - result.q_ref).max() < np.deg2rad(5)
 
 
-def test_a_diverging_simulation_is_a_synthesis_error(tmp_path):
-    """A variable-structure gain far too high for the 1 kHz loop chatters the run to overflow."""
+def test_a_diverging_simulation_is_written_unverified_and_exits_1(tmp_path, capsys):
+    """A variable-structure gain far too high for the 1 kHz loop chatters the run to overflow:
+    the certified design is written flagged unverified, with the failed simulation check, and
+    ``synth build`` says which case diverged and exits 1."""
     simulation = {"duration": 0.05, "index_horizon": 0.05,
                   "reference": {"q0": [0, 0, 0], "qf": [-20, 30, -30], "T": [4.0] * 3},
                   "mismatch": {"mass": 1.1}, "cases": {"without_disturbance": {}}}
     data = with_changes(NEURAL, (("network", "vsc_gain"), 1e6), (("simulation",), simulation))
-    with pytest.raises(SynthesisError, match="simulation case 'without_disturbance' diverged"):
-        built(data, tmp_path)
-    assert not (tmp_path / "out" / "neural_test.h5").exists()
+    spec = tmp_path / "neural_test.yaml"
+    spec.write_text(dump(data))
+    assert main(["build", str(spec), "--out", str(tmp_path / "out")]) == 1
+    err = capsys.readouterr().err
+    assert "the certified design diverged in simulation case 'without_disturbance'" in err
+    with pytest.raises(ArtifactError, match="certificate"):
+        runtime.load(tmp_path / "out" / "neural_test.h5")
+    artifact = read_artifact(tmp_path / "out" / "neural_test.h5", allow_unverified=True)
+    certificate = artifact.root.get("certificate").attrs
+    assert artifact.root.attrs["verified"] == False       # noqa: E712  (numpy bool)
+    assert certificate["check_simulation_without_disturbance_finite"] == False   # noqa: E712
+    assert "without_disturbance" not in artifact.root.get("simulation").items
