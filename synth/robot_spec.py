@@ -10,7 +10,7 @@ import numpy as np
 import yaml
 
 from runtime.robots import PlanarArm
-from synth.spec import Section
+from synth.spec import REQUIRED, Section
 
 PRESETS = ("uarm",)
 
@@ -29,7 +29,11 @@ def _packaged(name: str) -> dict:
 
 def read_robot(parent: Section, key: str = "robot") -> PlanarArm:
     """``robot: uarm``, or a mapping with ``preset`` and/or ``links`` plus optional
-    ``viscous_friction`` (N m s/rad), ``gravity`` (m/s²) and ``payload`` (kg)."""
+    ``viscous_friction`` (N m s/rad), ``gravity`` (m/s²) and ``payload`` (kg).
+
+    With a ``preset``, ``links`` overrides the preset's links field by field: one entry per
+    preset link, each giving only the fields that differ (``links: [{mass: 1.2}, {}, {}]``).
+    """
     value = parent.raw(key)
     if isinstance(value, str):
         parent.string(key, choices=PRESETS)
@@ -37,7 +41,10 @@ def read_robot(parent: Section, key: str = "robot") -> PlanarArm:
     section = parent.section(key)
     params = preset_parameters(section.string("preset", choices=PRESETS)) if section.has("preset") else {}
     if section.has("links") or not params:
-        params["links"] = [_read_link(section, i) for i in range(_link_count(section))]
+        preset_links = params.get("links")
+        count = _link_count(section, None if preset_links is None else len(preset_links))
+        params["links"] = [_read_link(section, i, {} if preset_links is None else preset_links[i])
+                           for i in range(count)]
     n = len(params["links"])
     friction = section.vector("viscous_friction", n, params.get("viscous_friction", 0.0),
                               min=0.0, unit="N m s/rad")
@@ -51,19 +58,25 @@ def read_robot(parent: Section, key: str = "robot") -> PlanarArm:
         raise section.error(str(exc)) from None
 
 
-def _link_count(section: Section) -> int:
+def _link_count(section: Section, preset_count: int | None) -> int:
+    """The number of links listed; with a preset, exactly the preset's number."""
     links = section.raw("links")
+    expected = "a list of {mass, length, com, inertia}"
     if not isinstance(links, list) or not links:
-        raise section.error("expected a non-empty list of links", "links",
-                            "a list of {mass, length, com, inertia}")
+        raise section.error("expected a non-empty list of links", "links", expected)
+    if preset_count is not None and len(links) != preset_count:
+        raise section.error(f"the preset has {preset_count} links, the list {len(links)}", "links",
+                            f"one entry per preset link, each with the fields to override ({{}} for none)")
     return len(links)
 
 
-def _read_link(section: Section, i: int) -> dict:
+def _read_link(section: Section, i: int, preset: dict) -> dict:
+    """Link ``i``: each field from the spec, else from the ``preset`` link (required without one)."""
     link = Section(section.spec, section.path + ("links", i), section.raw("links")[i])
-    out = {"mass": link.number("mass", min=0.0, strict_min=True, unit="kg"),
-           "length": link.number("length", min=0.0, strict_min=True, unit="m"),
-           "com": link.number("com", min=0.0, unit="m"),
-           "inertia": link.number("inertia", min=0.0, strict_min=True, unit="kg m^2")}
+    out = {"mass": link.number("mass", preset.get("mass", REQUIRED), min=0.0, strict_min=True, unit="kg"),
+           "length": link.number("length", preset.get("length", REQUIRED), min=0.0, strict_min=True, unit="m"),
+           "com": link.number("com", preset.get("com", REQUIRED), min=0.0, unit="m"),
+           "inertia": link.number("inertia", preset.get("inertia", REQUIRED), min=0.0, strict_min=True,
+                                  unit="kg m^2")}
     link.finish()
     return out

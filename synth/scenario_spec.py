@@ -19,6 +19,9 @@ from synth.spec import Section
 
 #: The indexes every case reports unless it names others (Eqs. 2.23–2.24).
 DEFAULT_INDEXES = ("L2", "E_tau")
+#: Most integration steps (duration / dt) a case may take: 1000 s at the default 1 kHz, and
+#: about 200 MB of stored trajectories for a three-link arm.
+MAX_SIMULATION_STEPS = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -90,6 +93,10 @@ def _read_case(case: Section | None, shared: Section, n: int, dt: float) -> Scen
     reference = _read_reference(source("reference").section("reference"), n)
     duration = source("duration").number("duration", reference.duration + 1.0, min=0.0,
                                          strict_min=True, unit="s")
+    if duration / dt > MAX_SIMULATION_STEPS:
+        raise source("duration").error(f"{duration:g} s at dt = {dt:g} s is {duration / dt:.3g} steps, more than "
+                                       f"the {MAX_SIMULATION_STEPS} allowed", "duration",
+                                       f"a duration of at most {MAX_SIMULATION_STEPS * dt:g} s at this dt")
     horizon = source("index_horizon").number("index_horizon", min(reference.duration, duration),
                                              min=0.0, strict_min=True, max=duration, unit="s")
     disturbance = (_read_disturbance(source("disturbance").section("disturbance"), n)

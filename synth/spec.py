@@ -31,7 +31,8 @@ MAX_SPEC_DEPTH = 64
 #: Largest side of a matrix written in the spec shorthand (a flat list of k numbers is k x k).
 MAX_MATRIX_SIDE = 2_000
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
-_MISSING = object()
+#: The default of an accessor whose key must be given.
+REQUIRED = object()
 
 
 class _SpecLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
@@ -257,17 +258,17 @@ class Section:
         self._asked.add(key)
         return key in self.value
 
-    def raw(self, key: str, default: Any = _MISSING) -> Any:
+    def raw(self, key: str, default: Any = REQUIRED) -> Any:
         self._read.add(key)
         if key not in self.value or self.value[key] is None:
-            if default is _MISSING:
+            if default is REQUIRED:
                 raise self.error(f"missing required key '{key}'", key)
             return default
         return self.value[key]
 
     def section(self, key: str, *, optional: bool = False) -> "Section":
         """The mapping under ``key``; an absent optional section reads as empty (all defaults)."""
-        value = self.raw(key, {} if optional else _MISSING)
+        value = self.raw(key, {} if optional else REQUIRED)
         return Section(self.spec, self.path + (key,), value)
 
     def finish(self, also_allowed: Iterable[str] = ()) -> None:
@@ -295,17 +296,17 @@ class Section:
                                "one of: " + ", ".join(allowed) if allowed else "no keys here")
 
     # -- scalars -----------------------------------------------------------------------
-    def number(self, key: str, default: Any = _MISSING, *, min: float | None = None,
+    def number(self, key: str, default: Any = REQUIRED, *, min: float | None = None,
                max: float | None = None, strict_min: bool = False, unit: str = "") -> float:
         value = self.raw(key, default)
-        if value is default and default is not _MISSING:
+        if value is default and default is not REQUIRED:
             return value
         return self._check_number(value, key, min, max, strict_min, unit)
 
-    def integer(self, key: str, default: Any = _MISSING, *, min: int | None = None,
+    def integer(self, key: str, default: Any = REQUIRED, *, min: int | None = None,
                 max: int | None = None) -> int:
         value = self.raw(key, default)
-        if value is default and default is not _MISSING:
+        if value is default and default is not REQUIRED:
             return value
         if isinstance(value, bool) or not isinstance(value, int):
             raise self.error(f"expected an integer, got {_describe(value)}", key, "an integer")
@@ -313,7 +314,7 @@ class Section:
             raise self.error(f"{value} is out of range", key, _range_text(min, max, False))
         return value
 
-    def string(self, key: str, default: Any = _MISSING, *, choices: Iterable[str] | None = None) -> str:
+    def string(self, key: str, default: Any = REQUIRED, *, choices: Iterable[str] | None = None) -> str:
         value = self.raw(key, default)
         if not isinstance(value, str):
             raise self.error(f"expected a string, got {_describe(value)}", key, "a string")
@@ -321,19 +322,19 @@ class Section:
             raise self.error(f"'{value}' is not a valid choice", key, "one of: " + ", ".join(choices))
         return value
 
-    def boolean(self, key: str, default: Any = _MISSING) -> bool:
+    def boolean(self, key: str, default: Any = REQUIRED) -> bool:
         value = self.raw(key, default)
         if not isinstance(value, bool):
             raise self.error(f"expected true or false, got {_describe(value)}", key, "true or false")
         return value
 
     # -- arrays --------------------------------------------------------------------------
-    def vector(self, key: str, length: int | None = None, default: Any = _MISSING, *,
+    def vector(self, key: str, length: int | None = None, default: Any = REQUIRED, *,
                degrees: bool = False, min: float | None = None, strict_min: bool = False,
                unit: str = "") -> np.ndarray:
         """A vector; a scalar is broadcast to ``length``. ``degrees`` converts to radians."""
         value = self.raw(key, default)
-        if value is default and default is not _MISSING:
+        if value is default and default is not REQUIRED:
             return value
         if _is_number(value) and length is not None:
             value = [value] * length
@@ -347,19 +348,19 @@ class Section:
         return np.deg2rad(out) if degrees else out
 
     def matrix(self, key: str, shape: tuple[int | None, int | None] = (None, None),
-               default: Any = _MISSING) -> np.ndarray:
+               default: Any = REQUIRED) -> np.ndarray:
         """A matrix in the spec shorthand: scalar s → s·I, flat list → diagonal, list of lists → full.
 
         ``shape`` gives the expected (rows, cols); ``None`` leaves a dimension free.  The
         scalar shorthand needs a known square size.
         """
         value = self.raw(key, default)
-        if value is default and default is not _MISSING:
+        if value is default and default is not REQUIRED:
             return value
         return self._matrix_value(value, (key,), shape, "")
 
     def matrices(self, key: str, count: int | None = None,
-                 shape: tuple[int | None, int | None] = (None, None), default: Any = _MISSING) -> np.ndarray:
+                 shape: tuple[int | None, int | None] = (None, None), default: Any = REQUIRED) -> np.ndarray:
         """A stack of matrices, one per Markov state (Sect. 6.2): an (N, r, c) float array.
 
         The value is a list of N matrices, each in the shorthand of :meth:`matrix`; all have
@@ -368,7 +369,7 @@ class Section:
         offending entry (``A[2]``) and its line.
         """
         value = self.raw(key, default)
-        if value is default and default is not _MISSING:
+        if value is default and default is not REQUIRED:
             return value
         expected = (f"a list of {count or 'N'} matrices (one per Markov state), each a scalar "
                     "(times identity), a list (diagonal) or a list of rows")
@@ -387,7 +388,7 @@ class Section:
         return np.stack(stack)
 
     def stochastic_matrix(self, key: str, size: int | None = None, tol: float = 1e-9,
-                          default: Any = _MISSING) -> np.ndarray:
+                          default: Any = REQUIRED) -> np.ndarray:
         """A transition probability matrix P (Sect. 6.2): square, p_ij in [0, 1], rows summing to 1.
 
         Given in the shorthand of :meth:`matrix`; a row whose sum is off 1 by more than ``tol``
@@ -395,7 +396,7 @@ class Section:
         and column.
         """
         value = self.raw(key, default)
-        if value is default and default is not _MISSING:
+        if value is default and default is not REQUIRED:
             return value
         expected = f"a {size or 'N'}x{size or 'N'} matrix with entries in [0, 1] and rows summing to 1"
         mat = self._square_matrix(value, key, size, expected)
@@ -409,7 +410,7 @@ class Section:
         return mat
 
     def rate_matrix(self, key: str, size: int | None = None, tol: float = 1e-9,
-                    default: Any = _MISSING) -> np.ndarray:
+                    default: Any = REQUIRED) -> np.ndarray:
         """A transition rate matrix Λ (Sect. 6.5): λ_ij >= 0 for i != j and every row summing to 0.
 
         A row passes when |Σ_j λ_ij| <= ``tol`` · Σ_j |λ_ij| (relative to the row's magnitude,
@@ -417,7 +418,7 @@ class Section:
         key path), a negative off-diagonal rate its row and column.
         """
         value = self.raw(key, default)
-        if value is default and default is not _MISSING:
+        if value is default and default is not REQUIRED:
             return value
         expected = f"a {size or 'N'}x{size or 'N'} matrix with off-diagonal rates >= 0 and rows summing to 0"
         mat = self._square_matrix(value, key, size, expected)
@@ -437,7 +438,7 @@ class Section:
         Errors inside an item therefore name it (``cases.1.faults.0.time``) and its line.  An
         absent optional list reads as empty.
         """
-        value = self.raw(key, [] if optional else _MISSING)
+        value = self.raw(key, [] if optional else REQUIRED)
         expected = f"a list of {'at least ' + str(min_count) + ' ' if min_count else ''}mappings"
         if not isinstance(value, list):
             raise self.error(f"expected a list of mappings, got {_describe(value)}", key, expected)
