@@ -15,7 +15,7 @@ import yaml
 
 from synth import __version__
 from synth.artifact import write_artifact
-from synth.build import staged
+from synth.build import read_problem, staged
 from synth.cli import main
 from synth.errors import SpecError, SynthesisError
 from synth.kinds import KINDS
@@ -143,7 +143,6 @@ def test_extreme_ch2_numbers_are_a_clean_error(where):
     spec = parse_spec(yaml.safe_dump(data), "ch2.yaml")
     kind = KINDS["hinf"]
     with pytest.raises((SpecError, SynthesisError)) as info:
-        from synth.build import read_problem
         problem = read_problem(kind, spec)
         staged("certify", kind.certify, problem, staged("solve", kind.solve, problem))
     assert "too extreme" in str(info.value) or isinstance(info.value, SynthesisError)
