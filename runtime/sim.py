@@ -135,11 +135,13 @@ class _Plant:
         self.mode = -1 if self.modes is None else int(self.mode_path[0])
         self.delay = scenario.detection_delay
         self.events: list[Event] = []
+        self.version = 0                            # counts changes of the actuation facts
         self._update()
         self.initial = self.configuration
         self.reports = [(0.0, self.configuration, self.mode)]     # (time, configuration, mode)
 
     def _update(self) -> None:
+        self.version += 1
         self.held = self.braked | self.seized
         self.held.setflags(write=False)            # handed to the controller as it is
         self.any_held = bool(self.held.any())
@@ -210,30 +212,29 @@ def run(controller: Controller, robot, scenario: Scenario) -> Result:
     n = robot.n
     if scenario.n != n:
         raise ValueError(f"reference has {scenario.n} joints, robot has {n}")
-    disturbance = scenario.disturbance or (lambda t: np.zeros(n))
+    disturbance = scenario.disturbance
     rng = np.random.default_rng(scenario.seed)
     mode_steps = None if scenario.modes is None else scenario.modes.period / scenario.dt
     plant = _Plant(scenario)
     controller.reset()
 
     t = np.arange(steps + 1) * scenario.dt
-    logs = {name: np.empty((steps + 1, n)) for name in
-            ("q", "qd", "q_ref", "qd_ref", "tau", "tau_command", "tau_disturbance", "holding_torque")}
-    codes, brakes = np.empty((steps + 1, n), np.int64), np.empty((steps + 1, n), bool)
-    mode_log, mode_known, alarm = (np.empty(steps + 1, np.int64), np.empty(steps + 1, np.int64),
-                                   np.empty(steps + 1, bool))
+    q_log, qd_log, qr_log, qdr_log, tau_log, cmd_log, dist_log = (np.empty((steps + 1, n)) for _ in range(7))
+    holding_log = np.zeros((steps + 1, n))
+    marks: list[tuple] = []          # (sample, actuation codes, brakes, mode, known mode, alarm) at changes
+    last_signature = None
     status: dict[str, np.ndarray] = {}
     q, qd = scenario.reference.q0.copy(), np.zeros(n)
+    no_torque = np.zeros(n)
 
     def accel(time, q, qd, applied, held):
-        torque = applied + disturbance(time)
+        torque = applied if disturbance is None else applied + disturbance(time)
         if held is not None:
             return constrained_dynamics(robot, q, qd, torque, held).qdd
         return robot.forward_dynamics(q, qd, torque)
 
     command = np.zeros(n)
     h = scenario.dt
-    no_holding = np.zeros(n)
     for k in range(steps + 1):
         time = t[k]
         held_before = plant.held
@@ -242,10 +243,13 @@ def run(controller: Controller, robot, scenario: Scenario) -> Result:
         ref = scenario.reference(time)
         config, mode = plant.known(time)
         if k % hold == 0:
-            noise = rng.normal(0.0, scenario.noise_std, 2 * n) if scenario.noise_std > 0 else np.zeros(2 * n)
-            out = controller.step(time, Measurement(q + noise[:n], qd + noise[n:], *ref,
-                                                    configuration=config, locked=plant.held,
-                                                    mode=None if mode < 0 else mode))
+            if scenario.noise_std > 0:
+                noise = rng.normal(0.0, scenario.noise_std, 2 * n)
+                q_seen, qd_seen = q + noise[:n], qd + noise[n:]
+            else:
+                q_seen, qd_seen = q, qd
+            out = controller.step(time, Measurement(q_seen, qd_seen, *ref, configuration=config,
+                                                    locked=plant.held, mode=None if mode < 0 else mode))
             command = np.asarray(out.u, float)
             if command.shape != (n,) or not np.all(np.isfinite(command)):
                 raise FloatingPointError(f"controller returned a non-finite or mis-shaped torque at t = {time:.4f} s")
@@ -258,13 +262,15 @@ def run(controller: Controller, robot, scenario: Scenario) -> Result:
         if held is not None and (held & ~held_before).any():
             qd = engage_brakes(robot, q, qd, held)
         applied = command if plant.all_actuated else np.where(plant.actuated, command, 0.0)
-        dist = disturbance(time)
-        logs["q"][k], logs["qd"][k], logs["q_ref"][k], logs["qd_ref"][k] = q, qd, ref[0], ref[1]
-        logs["tau"][k], logs["tau_command"][k], logs["tau_disturbance"][k] = applied, command, dist
-        logs["holding_torque"][k] = (no_holding if held is None else
-                                     constrained_dynamics(robot, q, qd, applied + dist, held).holding)
-        codes[k], brakes[k], mode_log[k] = plant.codes, plant.braked, plant.mode
-        mode_known[k], alarm[k] = mode, config != plant.initial
+        dist = no_torque if disturbance is None else disturbance(time)
+        q_log[k], qd_log[k], qr_log[k], qdr_log[k] = q, qd, ref[0], ref[1]
+        tau_log[k], cmd_log[k], dist_log[k] = applied, command, dist
+        if held is not None:
+            holding_log[k] = constrained_dynamics(robot, q, qd, applied + dist, held).holding
+        signature = (plant.version, plant.mode, mode, config)
+        if signature != last_signature:
+            marks.append((k, plant.codes, plant.braked.copy(), plant.mode, mode, config != plant.initial))
+            last_signature = signature
         if k == steps:
             break
         k1v, k1a = qd, accel(time, q, qd, applied, held)
@@ -276,10 +282,22 @@ def run(controller: Controller, robot, scenario: Scenario) -> Result:
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
             raise FloatingPointError(f"simulation diverged at t = {time:.4f} s")
 
-    result = Result(t, logs["q"], logs["qd"], logs["q_ref"], logs["qd_ref"], logs["tau"],
-                    logs["tau_command"], logs["tau_disturbance"],
-                    {"actuation": codes, "brakes": brakes, "holding_torque": logs["holding_torque"],
-                     "mode": mode_log, "mode_known": mode_known, "alarm": alarm, **status},
-                    tuple(plant.events))
+    logs = _piecewise_logs(marks, steps + 1)
+    result = Result(t, q_log, qd_log, qr_log, qdr_log, tau_log, cmd_log, dist_log,
+                    {**logs, "holding_torque": holding_log, **status}, tuple(plant.events))
     indexes = {name: INDEXES[name](result, scenario.index_horizon) for name in scenario.indexes}
     return dataclasses.replace(result, indexes={**indexes, "t_r": scenario.index_horizon})
+
+
+def _piecewise_logs(marks: list[tuple], samples: int) -> dict[str, np.ndarray]:
+    """The per-sample logs of facts that change only at events, from their change points."""
+    starts = [m[0] for m in marks] + [samples]
+    names = ("actuation", "brakes", "mode", "mode_known", "alarm")
+    logs = {}
+    for i, name in enumerate(names, start=1):
+        first = np.asarray(marks[0][i])
+        column = np.empty((samples, *first.shape), first.dtype)
+        for mark, start, stop in zip(marks, starts, starts[1:]):
+            column[start:stop] = mark[i]
+        logs[name] = column
+    return logs
