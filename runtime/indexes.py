@@ -60,6 +60,9 @@ def final_position_error(result, t_r: float) -> float:
     return float(np.max(np.abs(result.q_ref[-1] - result.q[-1])))
 
 
+#: The indexes every case reports unless it names others (Eqs. 2.23–2.24).
+DEFAULT_INDEXES = ("L2", "E_tau")
+
 #: The indexes a scenario may ask for by name: ``index(result, t_r) -> float``.
 INDEXES = {
     "L2": lambda result, t_r: l2_error(result.t, _tracking_error(result), t_r),

@@ -20,14 +20,11 @@ from typing import Callable
 import numpy as np
 
 from runtime.events import ActuatorFault, BrakeCommand, Event
-from runtime.indexes import INDEXES
+from runtime.indexes import DEFAULT_INDEXES, INDEXES
 from runtime.laws.base import Controller, Measurement
 from runtime.modes import MarkovModes
-from runtime.robots.actuation import constrained_dynamics, engage_brakes
+from runtime.robots.actuation import ACTIVE, FREE, LOCKED, constrained_dynamics, engage_brakes
 from runtime.trajectory import QuinticTrajectory, ViaPointTrajectory
-
-#: Codes of the logged actuation state per joint (``/simulation/<case>/actuation``).
-ACTIVE, FREE, LOCKED = 0, 1, 2
 
 
 @dataclass(frozen=True)
@@ -37,9 +34,9 @@ class Scenario:
     The plant starts at rest on the reference's initial position, in ``initial_configuration``
     (one letter per joint, ``A`` or ``P``; default all active) with the joints of
     ``initial_locked`` held.  ``index_horizon`` is the t_r of Eqs. (2.23)–(2.24); it defaults
-    to the time the reference comes to rest, or the end of a shorter run.  ``noise_std`` (rad, rad/s) adds seeded Gaussian
-    noise to the measured q and q̇.  ``indexes`` names the entries of ``runtime.indexes.INDEXES``
-    to compute.
+    to the time the reference comes to rest, or the end of a shorter run.  ``noise_std``
+    (rad, rad/s) adds seeded Gaussian noise to the measured q and q̇.  ``indexes`` names the
+    entries of ``runtime.indexes.INDEXES`` to compute.
     """
 
     reference: QuinticTrajectory | ViaPointTrajectory
@@ -55,7 +52,7 @@ class Scenario:
     detection_delay: float = 0.0
     initial_configuration: str | None = None
     initial_locked: tuple[int, ...] = ()
-    indexes: tuple[str, ...] = ("L2", "E_tau")
+    indexes: tuple[str, ...] = DEFAULT_INDEXES
 
     def __post_init__(self):
         if not (np.isfinite(self.duration) and self.duration > 0):

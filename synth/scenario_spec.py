@@ -10,15 +10,13 @@ import numpy as np
 from runtime.disturbance import SHAPES
 from runtime.errors import ExpressionError
 from runtime.events import FAULT_TYPES, ActuatorFault, BrakeCommand, Condition
-from runtime.indexes import INDEXES
+from runtime.indexes import DEFAULT_INDEXES, INDEXES
 from runtime.modes import MarkovModes
 from runtime.robots import PlanarArm
 from runtime.sim import Scenario
 from runtime.trajectory import QuinticTrajectory, ViaPointTrajectory
 from synth.spec import Section
 
-#: The indexes every case reports unless it names others (Eqs. 2.23–2.24).
-DEFAULT_INDEXES = ("L2", "E_tau")
 #: Most integration steps (duration / dt) a case may take: 1000 s at the default 1 kHz, and
 #: about 200 MB of stored trajectories for a three-link arm.
 MAX_SIMULATION_STEPS = 1_000_000

@@ -14,7 +14,8 @@ from runtime.events import ActuatorFault, BrakeCommand, Condition
 from runtime.laws.base import Command, Measurement
 from runtime.modes import MarkovModes
 from runtime.robots import PlanarArm
-from runtime.sim import FREE, LOCKED, Scenario, run
+from runtime.robots.actuation import FREE, LOCKED
+from runtime.sim import Scenario, run
 from runtime.stored import scenario_from_group, scenario_to_group
 from runtime.supervisors import Supervisor, by_configuration
 from runtime.trajectory import QuinticTrajectory, ViaPointTrajectory
@@ -180,9 +181,8 @@ def test_a_mode_jump_to_a_faulty_configuration_fails_the_actuator():
     result = run(law, robot, Scenario(rest_at([0.0, 0.0, 0.0]), 1.0, modes=modes))
     path = modes.realize(1.0)
     jump = 0.1 * int(np.argmax(path == 1))
-    samples = np.round(result.t / 0.1 - 1e-9).astype(int)       # index of the sampling period
-    np.testing.assert_array_equal(result.logs["mode"], path[np.minimum(np.floor(result.t / 0.1 + 1e-9).astype(int), path.size - 1)])
-    assert samples.size == result.t.size
+    period = np.minimum(np.floor(result.t / 0.1 + 1e-9).astype(int), path.size - 1)
+    np.testing.assert_array_equal(result.logs["mode"], path[period])
     assert np.all(result.tau[result.t >= jump - 1e-12, 1] == 0.0)
     assert np.all(result.tau[result.t < jump - 1e-12, 1] == 0.01)
     assert [m.mode for t, m in law.seen][:3] == [0, 0, 0]
