@@ -70,8 +70,12 @@ def _parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("export", help="export an artifact for other controllers")
     p.add_argument("artifact")
-    p.add_argument("--to", choices=("json",), required=True)
-    p.add_argument("-o", "--output", help="output file (default: the artifact's name with the new suffix)")
+    p.add_argument("--to", choices=("json", "mat", "c"), required=True)
+    p.add_argument("-o", "--output", help="output file for json and mat (default: the "
+                   "artifact's path with the new suffix); directory for c (default: the "
+                   "artifact's directory)")
+    p.add_argument("--with-traces", action="store_true",
+                   help="json: keep the simulation traces (left out by default)")
     p.set_defaults(run=_export)
     return parser
 
@@ -215,12 +219,27 @@ def _plot(args) -> int:
 
 
 def _export(args) -> int:
+    """JSON or MAT file, or the C header/source pair (``docs/export.md``)."""
     from synth.export import export_json
+    from synth.export_c import export_c
+    from synth.export_mat import export_mat
 
     artifact = read_artifact(args.artifact, allow_unverified=True)
-    out = Path(args.output or Path(args.artifact).with_suffix(".json"))
-    export_json(artifact, out)
-    print(f"wrote {out}")
+    if args.to == "c":
+        try:
+            written = export_c(artifact, Path(args.output or Path(args.artifact).parent))
+        except ValueError as exc:
+            print(f"error: {args.artifact}: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+    else:
+        out = Path(args.output or Path(args.artifact).with_suffix(f".{args.to}"))
+        if args.to == "json":
+            export_json(artifact, out, with_traces=args.with_traces)
+        else:
+            export_mat(artifact, out)
+        written = (out,)
+    for path in written:
+        print(f"wrote {path}")
     return EXIT_OK
 
 
