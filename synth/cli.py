@@ -1,4 +1,4 @@
-"""``synth``: build, verify, show, simulate, plot and export gain artifacts.
+"""``synth``: build, verify, show, simulate, plot and export gain artifacts; run Monte Carlo campaigns.
 
 Exit codes: 0 done; 1 the problem has no solution or a certificate failed; 2 bad input.
 """
@@ -62,6 +62,15 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("target", metavar="ARTIFACT|SPEC")
     p.add_argument("--plot", metavar="FILE", help="also write joint positions and torques as PNG")
     p.set_defaults(run=_simulate)
+
+    p = sub.add_parser("campaign", help="Monte Carlo runs of an artifact's stored case (fault times, joints, loads, noise)")
+    p.add_argument("campaign", metavar="CAMPAIGN.yaml")
+    p.add_argument("-o", "--out", metavar="FILE", help="result file (default: the campaign's name with .h5, here)")
+    p.add_argument("-w", "--workers", type=_positive_int,
+                   help="local worker processes (default: one per core; 1 runs in this process)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run on the Dask distributed cluster at ADDRESS (tcp://host:8786)")
+    p.set_defaults(run=_campaign)
 
     p = sub.add_parser("plot", help="S and T against the inverse weights, and the simulated runs, as PNG")
     p.add_argument("artifact")
@@ -201,6 +210,39 @@ def _simulate(args) -> int:
             report = build(target, tmp)
             return simulate_artifact(report.artifact, args.plot)
     return simulate_artifact(args.target, args.plot)
+
+
+def _campaign(args) -> int:
+    """Run a campaign file, print each run as it finishes, then the summary; write the results.
+
+    Exit 0 when every run finished or diverged (divergence is a result), 1 when some run
+    failed otherwise, 2 for a bad campaign file or an unreachable scheduler.
+    """
+    from synth.campaign import CampaignError
+    from synth.monte_carlo import load_campaign, run_monte_carlo, table, write_results
+
+    campaign = load_campaign(args.campaign)
+    out = Path(args.out or f"{campaign.name}.h5")
+
+    def report(done: int, total: int, outcome) -> None:
+        if outcome.ok:
+            text = "   ".join(f"{k} = {v:.4g}" for k, v in outcome.value.indexes.items())
+        else:
+            text = ("diverged: " if outcome.error == "FloatingPointError" else f"failed: {outcome.error}: ") \
+                + outcome.message
+        print(f"[{done}/{total}] {outcome.label}: {text}", flush=True)
+
+    try:
+        result = run_monte_carlo(campaign, workers=args.workers, scheduler=args.scheduler, progress=report)
+    except CampaignError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    write_results(out, result)
+    print(table(result))
+    print(f"wrote {out}")
+    for outcome in result.failed:
+        print(f"{outcome.label} failed: {outcome.error}: {outcome.message}", file=sys.stderr)
+    return EXIT_NO_SOLUTION if result.failed else EXIT_OK
 
 
 def _plot(args) -> int:
