@@ -7,11 +7,17 @@
 (b) Runs per minute of a campaign of short runs of the same case (one noise seed per run)
     through :func:`synth.campaign.run_campaign` with local worker processes, against the same
     runs one after the other in this process; the two must give the same indexes.
+(c) Runs per minute of a Monte Carlo campaign (:mod:`synth.monte_carlo`) of ``ch6_motivation``
+    (Sect. 6.2: the Chapter 2 controller across a free fault of joint 2, 5 s simulated), the
+    fault time drawn uniformly in [1.5, 3.0] s, with local workers against in-process; the
+    two must give the same outcomes.
 
-The artifact is built from ``specs/ch2_hinf.yaml`` into a temporary folder unless one is given.
+The artifacts are built from ``specs/ch2_hinf.yaml`` and ``specs/ch6_motivation.yaml`` into a
+temporary folder unless given.
 
-Usage:  OPENBLAS_NUM_THREADS=1 python benchmarks/bench_sim.py [--artifact PATH]
-        [--repeats R] [--runs N] [--run-duration S] [--workers W]
+Usage:  OPENBLAS_NUM_THREADS=1 python benchmarks/bench_sim.py [--parts abc] [--artifact PATH]
+        [--ch6-artifact PATH] [--repeats R] [--runs N] [--run-duration S] [--mc-runs M]
+        [--workers W]
 """
 
 from __future__ import annotations
@@ -34,10 +40,20 @@ import runtime
 from runtime.sim import Scenario, run
 from synth.build import build
 from synth.campaign import run_campaign
+from synth.monte_carlo import load_campaign, run_monte_carlo, table
 from synth.show import stored_cases
 
 ROOT = Path(__file__).resolve().parents[1]
 CASE = "with_disturbance"
+#: The Monte Carlo campaign of (c); ``{artifact}`` and ``{runs}`` are filled in.
+MC_CAMPAIGN = """\
+artifact: {artifact}
+case: joint2_free_at_2p2s
+runs: {runs}
+seed: 1
+vary:
+  fault_time: {{uniform: [1.5, 3.0]}}
+"""
 #: Standard deviation of the measurement noise of the campaign's runs (rad, rad/s).
 NOISE_STD = 1e-4
 
@@ -131,6 +147,14 @@ def time_campaign(jobs: list[Run], workers: int) -> CampaignTiming:
     return CampaignTiming(len(jobs) / minutes, [o.value for o in outcomes])
 
 
+def time_monte_carlo(campaign_file: Path, workers: int):
+    """Runs per minute of the campaign in ``campaign_file`` and its result."""
+    campaign = load_campaign(campaign_file)
+    t0 = time.perf_counter()
+    result = run_monte_carlo(campaign, workers=workers)
+    return campaign.runs / ((time.perf_counter() - t0) / 60.0), result
+
+
 def machine() -> str:
     """CPU, cores, versions, BLAS threads, load and date: the context of the figures."""
     cpuinfo = Path("/proc/cpuinfo")
@@ -146,27 +170,56 @@ def machine() -> str:
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--parts", default="abc", help="which figures to measure (default abc)")
     ap.add_argument("--artifact", help="a ch2_hinf-like artifact (default: build specs/ch2_hinf.yaml)")
+    ap.add_argument("--ch6-artifact", help="the ch6_motivation artifact (default: build its spec)")
     ap.add_argument("--repeats", type=int, default=5, help="timed runs of the full case per plant (median)")
     ap.add_argument("--runs", type=int, default=100, help="campaign runs")
     ap.add_argument("--run-duration", type=float, default=0.5, help="simulated seconds per campaign run")
+    ap.add_argument("--mc-runs", type=int, default=100, help="Monte Carlo runs of (c)")
     ap.add_argument("--workers", type=int, default=2, help="campaign worker processes")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        artifact = args.artifact or build(ROOT / "specs" / "ch2_hinf.yaml", tmp).artifact
         print(machine())
-        loop = time_loop(artifact, args.repeats)
-        print(f"(a) {CASE}, 1 kHz, median of {args.repeats}: {loop.seconds:.3f} wall s per simulated s "
-              f"(naive M, C, F, G, inv(M): {loop.naive_seconds:.3f}; ratio {loop.naive_seconds / loop.seconds:.2f}); "
-              f"CPU {loop.cpu_seconds:.3f} s (naive {loop.naive_cpu_seconds:.3f}; ratio "
-              f"{loop.naive_cpu_seconds / loop.cpu_seconds:.2f}); L2 spread {loop.l2_spread:.1e}")
-        jobs = [Run(artifact, seed, args.run_duration) for seed in range(args.runs)]
-        serial = time_campaign(jobs, workers=1)
-        pooled = time_campaign(jobs, workers=args.workers)
-        same = "identical" if serial.l2 == pooled.l2 else "DIFFERENT"
-        print(f"(b) {args.runs} runs of {args.run_duration:g} s: {pooled.runs_per_minute:.1f} runs/min with "
-              f"{args.workers} workers, {serial.runs_per_minute:.1f} runs/min in-process; ratio "
-              f"{pooled.runs_per_minute / serial.runs_per_minute:.2f}; L2 indexes {same}")
+        if "a" in args.parts or "b" in args.parts:
+            artifact = args.artifact or build(ROOT / "specs" / "ch2_hinf.yaml", tmp).artifact
+        if "a" in args.parts:
+            bench_loop(artifact, args)
+        if "b" in args.parts:
+            bench_campaign(artifact, args)
+        if "c" in args.parts:
+            ch6 = args.ch6_artifact or build(ROOT / "specs" / "ch6_motivation.yaml", tmp).artifact
+            bench_monte_carlo(str(Path(ch6).resolve()), Path(tmp), args)
+
+
+def bench_loop(artifact: str, args) -> None:
+    loop = time_loop(artifact, args.repeats)
+    print(f"(a) {CASE}, 1 kHz, median of {args.repeats}: {loop.seconds:.3f} wall s per simulated s "
+          f"(naive M, C, F, G, inv(M): {loop.naive_seconds:.3f}; ratio {loop.naive_seconds / loop.seconds:.2f}); "
+          f"CPU {loop.cpu_seconds:.3f} s (naive {loop.naive_cpu_seconds:.3f}; ratio "
+          f"{loop.naive_cpu_seconds / loop.cpu_seconds:.2f}); L2 spread {loop.l2_spread:.1e}", flush=True)
+
+
+def bench_campaign(artifact: str, args) -> None:
+    jobs = [Run(artifact, seed, args.run_duration) for seed in range(args.runs)]
+    serial = time_campaign(jobs, workers=1)
+    pooled = time_campaign(jobs, workers=args.workers)
+    same = "identical" if serial.l2 == pooled.l2 else "DIFFERENT"
+    print(f"(b) {args.runs} runs of {args.run_duration:g} s: {pooled.runs_per_minute:.1f} runs/min with "
+          f"{args.workers} workers, {serial.runs_per_minute:.1f} runs/min in-process; ratio "
+          f"{pooled.runs_per_minute / serial.runs_per_minute:.2f}; L2 indexes {same}", flush=True)
+
+
+def bench_monte_carlo(artifact: str, folder: Path, args) -> None:
+    campaign_file = folder / "ch6_fault_times.yaml"
+    campaign_file.write_text(MC_CAMPAIGN.format(artifact=artifact, runs=args.mc_runs), encoding="utf-8")
+    serial_rate, serial = time_monte_carlo(campaign_file, workers=1)
+    pooled_rate, pooled = time_monte_carlo(campaign_file, workers=args.workers)
+    same = "identical" if serial.outcomes == pooled.outcomes else "DIFFERENT"
+    print(f"(c) Monte Carlo, {args.mc_runs} runs of ch6_motivation (5 s, fault time ~ U[1.5, 3.0] s): "
+          f"{pooled_rate:.2f} runs/min with {args.workers} workers, {serial_rate:.2f} runs/min in-process; "
+          f"ratio {pooled_rate / serial_rate:.2f}; outcomes {same}")
+    print(table(pooled))
 
 
 if __name__ == "__main__":
