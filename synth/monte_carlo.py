@@ -331,11 +331,10 @@ def results_group(result: CampaignResult) -> Group:
     summary = Group(attrs={"runs": c.runs, "finished": int(ok.sum()), "diverged": result.diverged,
                            "failed": len(result.failed)},
                     items={name: Group(attrs=dataclasses.asdict(s)) for name, s in result.summary().items()})
-    root = Group(attrs={"format": FORMAT, "format_version": FORMAT_VERSION, "synth_version": __version__,
+    return Group(attrs={"format": FORMAT, "format_version": FORMAT_VERSION, "synth_version": __version__,
                         "campaign_sha256": c.sha256, "artifact": c.artifact, "artifact_sha256": c.artifact_sha256,
                         "case": c.case, "runs": c.runs, "seed": c.seed},
-                 items={"campaign": c.text, "runs": runs, "summary": summary})
-    return root
+                        items={"campaign": c.text, "runs": runs, "summary": summary})
 
 
 def write_results(path: str | Path, result: CampaignResult) -> str:
