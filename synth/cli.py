@@ -63,7 +63,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", metavar="FILE", help="also write joint positions and torques as PNG")
     p.set_defaults(run=_simulate)
 
-    p = sub.add_parser("campaign", help="Monte Carlo runs of an artifact's stored case (fault times, joints, loads, noise)")
+    p = sub.add_parser("campaign", help="Monte Carlo runs of an artifact's stored case "
+                                        "(fault times, joints, loads, noise)")
     p.add_argument("campaign", metavar="CAMPAIGN.yaml")
     p.add_argument("-o", "--out", metavar="FILE", help="result file (default: the campaign's name with .h5, here)")
     p.add_argument("-w", "--workers", type=_positive_int,
