@@ -180,3 +180,13 @@ def test_cli_bad_file_is_one_line_and_exit_2(folder, capsys):
     err = capsys.readouterr().err.strip()
     assert err.splitlines() == [err] and f"{bad}:8 at 'vary.paylod': unknown key" in err
     assert not (folder / "never.h5").exists()
+
+
+def test_the_bundled_campaign_reads_against_its_golden_artifact():
+    """campaigns/ch6_fault_times.yaml names a stored case of the golden ch6_motivation and
+    draws its 100 runs inside the stated ranges."""
+    campaign = load_campaign(REPO / "campaigns" / "ch6_fault_times.yaml")
+    jobs = campaign.jobs()
+    assert campaign.case == "joint2_free_at_2p2s" and len(jobs) == 100
+    assert all(1.5 <= j.fault_time <= 3.0 and j.fault_joint in (1, 2, 3) and 0.0 <= j.payload <= 0.2
+               for j in jobs)
