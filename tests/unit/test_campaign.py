@@ -1,8 +1,8 @@
 """The campaign runner: job order kept, failures kept per job, same outcomes in this process,
 in a local pool and on a real local Dask cluster; ``synth build --jobs/--scheduler`` on it.
 
-The cluster (two worker processes, one thread each, no dashboard) is started once for the
-module by the ``cluster`` fixture and closed after its last test.
+The cluster (two worker processes, one thread each, no dashboard) is the session's
+``cluster`` fixture of ``tests/unit/conftest.py``, shared with the Monte Carlo tests.
 """
 
 from __future__ import annotations
@@ -52,14 +52,6 @@ def expected(batch: list[Job]) -> list[Outcome]:
     return [Outcome(str(j), error="ArithmeticError", message=f"seed {j.seed} refused") if j.fail
             else Outcome(str(j), float(np.random.default_rng(j.seed).standard_normal(3).sum()))
             for j in batch]
-
-
-@pytest.fixture(scope="module")
-def cluster():
-    distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as local:
-        yield local
 
 
 def test_job_order_kept_whatever_the_completion_order():

@@ -63,14 +63,6 @@ def serial(folder):
     return result, write_results(folder / "serial.h5", result)
 
 
-@pytest.fixture(scope="module")
-def cluster():
-    distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as local:
-        yield local
-
-
 def variant(folder: Path, name: str, old: str, new: str) -> Path:
     """The campaign file with ``old`` replaced by ``new``."""
     assert old in CAMPAIGN
