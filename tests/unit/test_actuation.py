@@ -21,6 +21,7 @@ from runtime.robots import PlanarArm, RobotModel
 from runtime.robots.actuation import (ACTIVE, FREE, LOCKED, ConstrainedAcceleration,
                                       applied_torque, constrained_dynamics, engage_brakes,
                                       locked_joints)
+from tests.unit.integrators import rk4_states
 
 PROTOCOL = ("n", "mass_matrix", "coriolis_matrix", "friction_torque", "gravity_torque",
             "bias_torque", "inverse_dynamics", "forward_dynamics", "kinetic_energy",
@@ -70,16 +71,7 @@ def rk4_swing(model, q, qd, states, commanded, *, dt=1e-3, duration=5.0):
         n = model.n
         return np.concatenate([x[n:], constrained_dynamics(model, x[:n], x[n:], tau, locked).qdd])
 
-    x = np.concatenate([q, qd])
-    states_along = [x]
-    for _ in range(round(duration / dt)):
-        k1 = derivative(x)
-        k2 = derivative(x + 0.5 * dt * k1)
-        k3 = derivative(x + 0.5 * dt * k2)
-        k4 = derivative(x + dt * k3)
-        x = x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        states_along.append(x)
-    states_along = np.array(states_along)
+    states_along = rk4_states(derivative, np.concatenate([q, qd]), dt, round(duration / dt))
     n = model.n
     energy = np.array([model.kinetic_energy(s[:n], s[n:]) + model.potential_energy(s[:n])
                        for s in states_along])

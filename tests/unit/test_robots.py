@@ -22,6 +22,7 @@ from runtime.artifact import Group
 from runtime.errors import ArtifactError
 from runtime.robots import (MODELS, Linearization, PlanarArm, RobotModel, planar_arm,
                             robot_from_group, robot_to_group)
+from tests.unit.integrators import rk4_states
 
 UARM = {
     "links": [
@@ -170,16 +171,7 @@ def rk4_trajectory(arm, q, qd, dt, steps):
         return np.concatenate([state[arm.n:], arm.forward_dynamics(state[:arm.n], state[arm.n:],
                                                                    zero)])
 
-    state = np.concatenate([q, qd])
-    states = [state]
-    for _ in range(steps):
-        k1 = rate(state)
-        k2 = rate(state + 0.5 * dt * k1)
-        k3 = rate(state + 0.5 * dt * k2)
-        k4 = rate(state + dt * k3)
-        state = state + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        states.append(state)
-    return np.array(states)
+    return rk4_states(rate, np.concatenate([q, qd]), dt, steps)
 
 
 def energy_scale(params, q, qd):
