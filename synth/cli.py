@@ -237,10 +237,16 @@ def _simulate(args) -> int:
 
 
 def _plot(args) -> int:
-    from synth.plot import plot_artifact
+    """Exit 0 also when the artifact has nothing to plot (one line says so, nothing is written):
+    a valid artifact without plottable data is not bad input."""
+    from synth.plot import nothing_to_plot, plot_artifact
 
-    for path in plot_artifact(read_artifact(args.artifact, allow_unverified=True), Path(args.out)):
+    artifact = read_artifact(args.artifact, allow_unverified=True)
+    written = plot_artifact(artifact, Path(args.out))
+    for path in written:
         print(f"wrote {path}")
+    if not written:
+        print(nothing_to_plot(artifact))
     return EXIT_OK
 
 

@@ -9,53 +9,121 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (backend first: no display on build machines)
 import numpy as np  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
 
 from runtime.artifact import Artifact, Group  # noqa: E402
 from runtime.events import Event  # noqa: E402
 
+#: Decades shown either side of the frequency where σ̄(S) first reaches 0 dB.
+CROSSOVER_DECADES = 3.0
+
 
 def plot_artifact(artifact: Artifact, out_dir: Path) -> list[Path]:
-    """Every plot the artifact has data for; returns the files written."""
-    out_dir.mkdir(parents=True, exist_ok=True)
+    """Every plot the artifact has data for; returns the files written (none: see
+    ``nothing_to_plot``). The folder is created only when something is written."""
     name = str(artifact.attrs["name"])
     written = []
     cert = artifact.root.get("certificate")
     if "S_sigma" in cert.items:
+        out_dir.mkdir(parents=True, exist_ok=True)
         written.append(plot_sensitivities(cert, out_dir / f"{name}_sensitivity.png", name))
-    if artifact.root.has("simulation"):
-        cases = {k: v for k, v in artifact.root.get("simulation").items.items()
-                 if isinstance(v, Group) and "t" in v.items}
-        if cases:
-            path = out_dir / f"{name}_simulation.png"
-            plot_runs({k: _StoredRun(v) for k, v in sorted(cases.items())}, path, name)
-            written.append(path)
+    cases = _stored_cases(artifact)
+    if cases:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        path = out_dir / f"{name}_simulation.png"
+        plot_runs(stored_runs(artifact), path, name)
+        written.append(path)
     return written
 
 
+def nothing_to_plot(artifact: Artifact) -> str:
+    """The one-line reason ``plot_artifact`` wrote nothing for this artifact."""
+    return (f"{artifact.path}: nothing to plot (kind {artifact.attrs['kind']}): its certificate has no "
+            "S/T against weights and it stores no simulated cases")
+
+
+def _stored_cases(artifact: Artifact) -> dict:
+    if not artifact.root.has("simulation"):
+        return {}
+    return {k: v for k, v in artifact.root.get("simulation").items.items()
+            if isinstance(v, Group) and "t" in v.items}
+
+
+def crossover_window(w: np.ndarray, s_sigma: np.ndarray, decades: float = CROSSOVER_DECADES) -> np.ndarray:
+    """Boolean mask of ``w`` within ``decades`` of the first frequency where σ̄(S) ≥ 1 (0 dB),
+    the whole grid when σ̄(S) never reaches 0 dB on it."""
+    above = np.flatnonzero(s_sigma >= 1.0)
+    if not above.size:
+        return np.ones(w.shape, bool)
+    wc = w[above[0]]
+    return (w >= wc * 10.0**-decades) & (w <= wc * 10.0**decades)
+
+
+def crossover_frequency(w: np.ndarray, s_sigma: np.ndarray) -> float | None:
+    """First ω of the grid where σ̄(S) reaches 0 dB, interpolated in log ω and dB; None if never."""
+    above = np.flatnonzero(s_sigma >= 1.0)
+    if not above.size:
+        return None
+    k = above[0]
+    if k == 0:
+        return float(w[0])
+    d0, d1 = 20 * np.log10(s_sigma[k - 1]), 20 * np.log10(s_sigma[k])
+    x0, x1 = np.log10(w[k - 1]), np.log10(w[k])
+    return float(10 ** (x0 + (0.0 - d0) * (x1 - x0) / (d1 - d0)))
+
+
 def plot_sensitivities(cert: Group, path: Path, title: str) -> Path:
-    w = cert.items["frequency"]
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    for ax, sig, inv, label, wlabel in ((axes[0], "S_sigma", "We_inv", r"$\bar\sigma(S)$", r"$|W_e^{-1}|$"),
-                                        (axes[1], "T_sigma", "Wdelta_inv", r"$\bar\sigma(T)$", r"$|W_\Delta^{-1}|$")):
-        ax.semilogx(w, 20 * np.log10(cert.items[sig]), "k", label=label)
-        ax.semilogx(w, 20 * np.log10(cert.items[inv]), "k--", label=wlabel)
+    """``sensitivity_figure`` written to ``path``."""
+    return _save(sensitivity_figure(cert, title), path)
+
+
+def sensitivity_figure(cert: Group, title: str):
+    """σ̄(S) against |W_e⁻¹| and σ̄(T) against |W_Δ⁻¹| (Eqs. 2.12–2.13, Fig. 2.6), over a few
+    decades either side of the crossover (``CROSSOVER_DECADES``); ``title`` on every panel."""
+    w, S = cert.items["frequency"], cert.items["S_sigma"]
+    keep = crossover_window(w, S)
+    wc = crossover_frequency(w, S)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2))
+    for ax, sig, inv, label, wlabel, what in (
+            (axes[0], "S_sigma", "We_inv", r"$\bar\sigma(S)$", r"$|W_e^{-1}|$", "sensitivity S (2.12)"),
+            (axes[1], "T_sigma", "Wdelta_inv", r"$\bar\sigma(T)$", r"$|W_\Delta^{-1}|$",
+             "complementary sensitivity T (2.13)")):
+        ax.semilogx(w[keep], 20 * np.log10(cert.items[sig][keep]), "k", label=label)
+        ax.semilogx(w[keep], 20 * np.log10(cert.items[inv][keep]), "k--", label=wlabel)
+        if wc is not None:
+            ax.axvline(wc, color="tab:red", ls=":", lw=1.0, label=rf"$\omega_c$ = {wc:.3g} rad/s")
+        ax.axhline(0.0, color="0.5", lw=0.6)
         ax.set_xlabel("ω (rad/s)")
         ax.set_ylabel("dB")
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend()
-    axes[0].set_title(f"{title}: sensitivity (2.12)")
-    axes[1].set_title("complementary sensitivity (2.13)")
+        ax.grid(True, which="major", alpha=0.4)
+        ax.grid(True, which="minor", alpha=0.12)
+        ax.legend(fontsize=8)
+        ax.set_title(f"{title}: {what}", fontsize=10)
+    fig.suptitle(f"{title}: loop shapes against the inverse weights (Fig. 2.6)", fontsize=11)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return fig
 
 
-class _StoredRun:
+def _save(fig, path) -> Path:
+    try:
+        fig.savefig(path, dpi=110)
+    finally:
+        plt.close(fig)
+    return Path(path)
+
+
+def stored_runs(artifact: Artifact) -> dict:
+    """The stored simulated cases of ``artifact`` by name, as ``runs_figure`` takes them."""
+    return {k: StoredRun(v) for k, v in sorted(_stored_cases(artifact).items())}
+
+
+class StoredRun:
     """A stored simulation case with the attribute names of runtime.sim.Result."""
 
     def __init__(self, group: Group):
         self.t, self.q, self.q_ref, self.tau = (group.items[k] for k in ("t", "q", "q_ref", "tau"))
+        self.tau_disturbance = group.items.get("tau_disturbance", np.zeros_like(self.tau))
+        self.indexes = {k: float(v) for k, v in group.attrs.items() if np.ndim(v) == 0}
         events = group.items.get("events")
         self.events = () if events is None else tuple(
             Event(float(t), str(what), int(joint)) for t, what, joint in
@@ -68,28 +136,69 @@ def _event_label(event) -> str:
     return f"{name} (joint {event.joint + 1})" if event.joint >= 0 else name
 
 
+def case_title(name: str, indexes: dict) -> str:
+    """``case`` and, when the run has them, L2[x̃] (2.23) and E[τ] (2.24) over [0, t_r]."""
+    parts = []
+    if "L2" in indexes:
+        parts.append(rf"$L_2[\tilde x]$ = {indexes['L2']:.4g}")
+    if "E_tau" in indexes:
+        parts.append(rf"$E[\tau]$ = {indexes['E_tau']:.4g} N m s")
+    if parts and "t_r" in indexes:
+        parts[-1] += rf"  ($t_r$ = {indexes['t_r']:g} s)"
+    head = name.replace("_", " ")
+    return head if not parts else head + "\n" + ",  ".join(parts)
+
+
 def plot_runs(results: dict, path, title: str) -> Path:
-    """Joint positions (with references) and torques against time, one column per case, with
-    the run's events (faults as t_f, brakes, mode jumps) marked."""
-    fig, axes = plt.subplots(2, len(results), figsize=(5 * len(results), 6), squeeze=False)
+    """``runs_figure`` written to ``path``."""
+    return _save(runs_figure(results, title), path)
+
+
+def runs_figure(results: dict, title: str):
+    """One column per case: joint positions with their references (dashed), the tracking error
+    q^d − q, the applied torques and, when any case has one, the disturbance torque; the run's
+    events (faults as t_f, brakes, mode jumps) are marked on every panel."""
+    with_disturbance = any(np.any(r.tau_disturbance != 0) for r in results.values())
+    rows = ["q", "e", "tau"] + (["d"] if with_disturbance else [])
+    ncol = len(results)
+    fig, axes = plt.subplots(len(rows), ncol, figsize=(max(4.6 * ncol, 7.0), 2.5 * len(rows) + 0.8),
+                             squeeze=False, sharex="col")
+    ylabels = {"q": "joint position (deg)", "e": "tracking error $q^d - q$ (deg)",
+               "tau": "applied torque τ (N m)", "d": "disturbance torque (N m)"}
     for col, (name, r) in enumerate(results.items()):
+        ax = dict(zip(rows, axes[:, col]))
+        colors = []
         for j in range(r.q.shape[1]):
-            line, = axes[0, col].plot(r.t, np.rad2deg(r.q[:, j]), label=rf"$q_{j + 1}$")
-            axes[0, col].plot(r.t, np.rad2deg(r.q_ref[:, j]), "--", color=line.get_color(), lw=0.8)
-            axes[1, col].plot(r.t, r.tau[:, j], label=rf"$\tau_{j + 1}$")
+            line, = ax["q"].plot(r.t, np.rad2deg(r.q[:, j]), label=rf"$q_{j + 1}$")
+            colors.append(line.get_color())
+            ax["q"].plot(r.t, np.rad2deg(r.q_ref[:, j]), "--", color=line.get_color(), lw=0.9)
+            ax["e"].plot(r.t, np.rad2deg(r.q_ref[:, j] - r.q[:, j]), color=line.get_color(),
+                         label=rf"$q^d_{j + 1} - q_{j + 1}$")
+            ax["tau"].plot(r.t, r.tau[:, j], color=line.get_color(), label=rf"$\tau_{j + 1}$")
+            if "d" in ax and np.any(r.tau_disturbance != 0):
+                ax["d"].plot(r.t, r.tau_disturbance[:, j], color=line.get_color(), label=rf"$d_{j + 1}$")
+        handles, labels = ax["q"].get_legend_handles_labels()
+        handles.append(Line2D([], [], color="0.2", ls="--", lw=0.9))
+        labels.append(r"reference $q^d$")
+        ax["q"].legend(handles, labels, fontsize=7, loc="best")
+        if "d" in ax and not np.any(r.tau_disturbance != 0):
+            ax["d"].text(0.5, 0.5, "no disturbance in this case", transform=ax["d"].transAxes,
+                         ha="center", va="center", fontsize=9, color="0.4")
+            ax["d"].set_yticks([])
+        ax["e"].axhline(0.0, color="0.5", lw=0.6)
         for event in r.events:
-            for ax in axes[:, col]:
-                ax.axvline(event.time, color="0.3", ls=":", lw=1.0)
-            axes[0, col].annotate(_event_label(event), (event.time, 1.0), xycoords=("data", "axes fraction"),
-                                  xytext=(3, -12), textcoords="offset points", fontsize=8)
-        axes[0, col].set_title(f"{title}: {name.replace('_', ' ')}")
-        axes[0, col].set_ylabel("joint position (deg)")
-        axes[1, col].set_ylabel("torque (N m)")
-        axes[1, col].set_xlabel("t (s)")
-        for ax in axes[:, col]:
-            ax.grid(True, alpha=0.3)
-            ax.legend(fontsize=8)
+            for a in axes[:, col]:
+                a.axvline(event.time, color="0.3", ls=":", lw=1.0)
+            ax["q"].annotate(_event_label(event), (event.time, 1.0), xycoords=("data", "axes fraction"),
+                             xytext=(3, -12), textcoords="offset points", fontsize=8)
+        ax["q"].set_title(case_title(name, getattr(r, "indexes", {})), fontsize=10)
+        axes[-1, col].set_xlabel("t (s)")
+        for key, a in ax.items():
+            a.grid(True, alpha=0.3)
+            if col == 0:
+                a.set_ylabel(ylabels[key], fontsize=9)
+            if key not in ("q", "d") or ("d" in ax and key == "d" and np.any(r.tau_disturbance != 0)):
+                a.legend(fontsize=7, loc="best")
+    fig.suptitle(f"{title}: simulated runs", fontsize=12)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return fig

@@ -1,0 +1,151 @@
+"""``synth plot``: every golden artifact plots; the figures hold the panels, titles and legends
+a user reads (checked on matplotlib's objects, the indexes against an independent quadrature)."""
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import simpson
+
+import runtime
+from synth.cli import main
+from synth.plot import (CROSSOVER_DECADES, plot_artifact, runs_figure, sensitivity_figure,
+                        stored_runs)
+
+ARTIFACTS = Path(__file__).resolve().parents[2] / "artifacts"
+GOLDEN = sorted(ARTIFACTS.glob("*.h5"))
+NOTHING_TO_PLOT = {"lpv_wu96"}     # explicit LPV plant, no stored simulation
+
+EXPLICIT_HINF = """\
+kind: hinf
+name: explicit_hinf
+plant:
+  A: [[-1, 2], [0, -3]]
+  B: [[1, 0, 0], [0, 1, 1]]
+  C: [[1, 0], [0, 1], [0, 0], [1, 1]]
+  D: [[0, 0, 0], [0, 0, 0], [0, 0, 1], [0, 1, 0]]
+  nmeas: 1
+  ncon: 1
+"""
+
+
+def _read(name):
+    return runtime.read_artifact(ARTIFACTS / f"{name}.h5", allow_unverified=True)
+
+
+@pytest.mark.parametrize("path", GOLDEN, ids=[p.stem for p in GOLDEN])
+def test_every_golden_artifact_plots_into_non_trivial_pngs(path, tmp_path):
+    out = tmp_path / "plots"
+    written = plot_artifact(runtime.read_artifact(path, allow_unverified=True), out)
+    if path.stem in NOTHING_TO_PLOT:
+        assert written == [] and not out.exists()
+        return
+    assert written
+    for png in written:
+        assert png.parent == out and png.name.startswith(path.stem)
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert png.stat().st_size > 30_000
+
+
+def _independent_indexes(group):
+    """L2[x̃] (2.23) and E[τ] (2.24) from the stored trajectories by Simpson's rule."""
+    t_r = float(group.attrs["t_r"])
+    t = group.items["t"]
+    keep = t <= t_r + 1e-12
+    x = np.hstack([group.items["q_ref"] - group.items["q"], group.items["qd_ref"] - group.items["qd"]])[keep]
+    l2 = np.sqrt(simpson(np.sum(x**2, axis=1), x=t[keep]) / t_r)
+    e_tau = np.sum(simpson(np.abs(group.items["tau"][keep]), x=t[keep], axis=0))
+    return l2, e_tau
+
+
+def _number_after(label, text):
+    m = re.search(re.escape(label) + r" = ([0-9.eE+-]+)", text)
+    assert m, f"{label!r} not in {text!r}"
+    return float(m.group(1))
+
+
+@pytest.mark.parametrize("name, ncases, rows", [("ch6_motivation", 3, 3), ("ch2_hinf", 2, 4)])
+def test_simulation_figure_has_the_panels_titles_and_legends(name, ncases, rows):
+    artifact = _read(name)
+    runs = stored_runs(artifact)
+    fig = runs_figure(runs, name)
+    try:
+        axes = np.array(fig.axes).reshape(rows, ncases)
+        assert name in fig._suptitle.get_text()
+        sim = artifact.root.get("simulation")
+        for col, case in enumerate(runs):
+            title = axes[0, col].get_title()
+            assert case.replace("_", " ") in title
+            l2, e_tau = _independent_indexes(sim.get(case))
+            assert _number_after(r"$L_2[\tilde x]$", title) == pytest.approx(l2, rel=2e-3)
+            assert _number_after(r"$E[\tau]$", title) == pytest.approx(e_tau, rel=2e-3)
+            assert "rad" not in axes[1, col].get_ylabel() and axes[1, 0].get_ylabel().endswith("(deg)")
+            # the error panel shows q^d − q in degrees: its lines are that, not positions
+            err = np.rad2deg(runs[case].q_ref - runs[case].q)
+            for j, line in enumerate(axes[1, col].get_lines()[:err.shape[1]]):
+                np.testing.assert_allclose(line.get_ydata(), err[:, j])
+        labels = {row: [t.get_text() for t in axes[row, 0].get_legend().get_texts()] for row in range(3)}
+        assert labels[0] == ["$q_1$", "$q_2$", "$q_3$", "reference $q^d$"]
+        assert labels[1] == [f"$q^d_{j} - q_{j}$" for j in (1, 2, 3)]
+        assert labels[2] == [rf"$\tau_{j}$" for j in (1, 2, 3)]
+        if rows == 4:
+            assert axes[3, 0].get_ylabel().startswith("disturbance torque")
+            assert [t.get_text() for t in axes[3, 0].get_legend().get_texts()] == ["$d_1$", "$d_2$", "$d_3$"]
+            assert not axes[3, 1].get_lines()  # the case without disturbance says so instead
+            assert "no disturbance" in axes[3, 1].texts[0].get_text()
+        if name == "ch6_motivation":       # the fault is marked on the faulty cases
+            marks = [t.get_text() for t in axes[0, 1].texts]
+            assert "t_f (joint 2)" in marks
+    finally:
+        import matplotlib.pyplot as plt
+        plt.close(fig)
+
+
+def _crossing(w, s):
+    """Where 20 log10 s first reaches 0 dB, by linear interpolation in log ω (independent code)."""
+    db = 20 * np.log10(s)
+    k = int(np.argmax(db >= 0))
+    return 10 ** np.interp(0.0, db[k - 1:k + 1], np.log10(w[k - 1:k + 1]))
+
+
+def test_sensitivity_figure_is_centred_on_the_crossover_and_names_the_artifact():
+    artifact = _read("ch2_hinf")
+    cert = artifact.root.get("certificate")
+    w = cert.items["frequency"]
+    wc = _crossing(w, cert.items["S_sigma"])
+    fig = sensitivity_figure(cert, "ch2_hinf")
+    try:
+        assert len(fig.axes) == 2
+        for ax in fig.axes:
+            assert "ch2_hinf" in ax.get_title()
+            lo, hi = ax.get_xlim()
+            shown = ax.get_lines()[0].get_xdata()
+            assert shown.min() >= wc * 10 ** -(CROSSOVER_DECADES + 0.05)
+            assert shown.max() <= wc * 10 ** (CROSSOVER_DECADES + 0.05)
+            assert shown.size < w.size            # the stored grid spans 1e-7..1e5 rad/s
+            assert lo < wc < hi
+            labels = [t.get_text() for t in ax.get_legend().get_texts()]
+            assert any(f"{wc:.3g}" in label for label in labels)
+        assert [t.get_text() for t in fig.axes[0].get_legend().get_texts()][:2] == [
+            r"$\bar\sigma(S)$", r"$|W_e^{-1}|$"]
+        assert [t.get_text() for t in fig.axes[1].get_legend().get_texts()][:2] == [
+            r"$\bar\sigma(T)$", r"$|W_\Delta^{-1}|$"]
+    finally:
+        import matplotlib.pyplot as plt
+        plt.close(fig)
+
+
+def test_plot_says_when_there_is_nothing_to_plot(tmp_path, capsys):
+    """An explicit hinf plant (no weights, no simulation) and lpv_wu96: one line, exit 0,
+    no folder created."""
+    spec = tmp_path / "explicit_hinf.yaml"
+    spec.write_text(EXPLICIT_HINF)
+    assert main(["build", str(spec), "--out", str(tmp_path / "built")]) == 0
+    capsys.readouterr()
+    for artifact in (tmp_path / "built" / "explicit_hinf.h5", ARTIFACTS / "lpv_wu96.h5"):
+        out = tmp_path / f"plots_{artifact.stem}"
+        assert main(["plot", str(artifact), "-o", str(out)]) == 0
+        lines = capsys.readouterr().out.strip().splitlines()
+        assert len(lines) == 1 and "nothing to plot" in lines[0] and str(artifact) in lines[0]
+        assert not out.exists()
