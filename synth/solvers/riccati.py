@@ -184,6 +184,30 @@ def _axis_zero(A, B, C, D, channel: str):
             "a weight on that channel. Try moving it slightly into the left half-plane (s + ε).")
 
 
+def _culprit(A, B, bad, pair: str, property_: str, fails: str, fails_short: str, hint: str) -> str:
+    """The message for modes ``bad`` that fail the PBH test of ``pair``: the least stable one, and
+    what its sign means. A mode with Re λ < 0 counts only by the test's tolerance; when every mode
+    of A fails, or the eigenvalues are not even known to 1 rad/s (1e2·eps·‖A‖₁), the test cannot
+    tell stable from marginal or reachable from unreachable, and says the problem is too badly
+    scaled to decide."""
+    lam = max(bad, key=lambda z: z.real)
+    lam = lam.real if lam.imag == 0 else lam
+    accuracy = 1e2 * _EPS * np.linalg.norm(A, 1)
+    if lam.real >= 0:
+        return f"{pair} is not {property_}: the mode λ = {lam:.4g} (Re λ ≥ 0) {fails}. {hint}"
+    if len(bad) == A.shape[0] or accuracy > 1.0:
+        scale = np.linalg.norm(np.hstack([A, B]), 2)
+        return (f"{pair} cannot be shown {property_}: the problem is too badly scaled to decide. After "
+                f"balancing ‖A‖₁ = {np.linalg.norm(A, 1):.3g}, so its eigenvalues are known only to about "
+                f"±{accuracy:.2g} and the rank test at 1e-10·‖[A B]‖ = {scale * _PBH_RTOL:.2g} flags "
+                f"{len(bad)} of its {A.shape[0]} modes as {fails_short}, the least stable λ = {lam:.4g} "
+                "(Re λ < 0) among them. Look for extreme values in the plant, gains or weights "
+                "(a gain like 1e300, an output scale far from 1) and bring them to moderate magnitudes.")
+    margin = _AXIS_RTOL * abs(lam) + accuracy
+    return (f"{pair} is not {property_}: the mode λ = {lam:.4g} {fails}; its real part is negative but "
+            f"within the test's tolerance ({margin:.2g}) of the jω axis, so it counts as marginal. {hint}")
+
+
 def _check_plant(plant: Plant):
     """The one input checker: (A, B1, B2, C1, C2, D11, D12, D21, D22) with the states balanced
     and the scaling t (x = diag(t) x̃), after testing the assumptions of ZDG §17.2 / SB10AD."""
@@ -196,16 +220,16 @@ def _check_plant(plant: Plant):
     D11, D12, D21, D22 = plant.D11, plant.D12, plant.D21, plant.D22
     bad = _modes(A, B2, _unstable)
     if bad:
-        raise NotStabilizableError(
-            f"(A, B2) is not stabilizable: the mode λ = {bad[0]:.4g} (Re λ ≥ 0) cannot be moved by the "
-            "controls u. Every unstable or marginal mode of plant and weights must be reachable "
-            "from u. Try giving marginal weight poles a small negative real part (1/(s + ε), not 1/s).")
+        raise NotStabilizableError(_culprit(
+            A, B2, bad, "(A, B2)", "stabilizable", "cannot be moved by the controls u",
+            "unreachable from u", "Every unstable or marginal mode of plant and weights must be reachable "
+            "from u. Try giving marginal weight poles a small negative real part (1/(s + ε), not 1/s)."))
     bad = _modes(A.T, C2.T, _unstable)
     if bad:
-        raise NotDetectableError(
-            f"(C2, A) is not detectable: the mode λ = {bad[0]:.4g} (Re λ ≥ 0) is invisible in the "
-            "measurements y. Every unstable or marginal mode must show in y; a weight on z that y "
-            "cannot see must be stable. Try 1/(s + ε) instead of 1/s in such weights.")
+        raise NotDetectableError(_culprit(
+            A, C2.T, bad, "(C2, A)", "detectable", "is invisible in the measurements y",
+            "invisible in y", "Every unstable or marginal mode must show in y; a weight on z that y "
+            "cannot see must be stable. Try 1/(s + ε) instead of 1/s in such weights."))
     _full_rank(D12, rows=False)
     _full_rank(D21, rows=True)
     _axis_zero(A, B2, C1, D12, "P12 = [A − sI, B2; C1, D12] (the u → z channel)")
