@@ -10,6 +10,10 @@ from runtime.errors import ArtifactError
 from runtime.sim import run
 from runtime.stored import robot_from_group, scenario_from_group
 
+#: Certificate arrays that are a point ρ (suffix "") or a rate ρ̇ (suffix "/s") of the scheduling
+#: parameters, shown per parameter in the unit the spec gave them in.
+SCHEDULING_POINTS = {"worst_point": "", "frozen_bound_point": "", "worst_rate": "/s"}
+
 #: Certificate arrays up to this many entries (points in ρ, not spectra) are shown in full.
 SHOWN_ARRAY_SIZE = 8
 
@@ -28,7 +32,8 @@ def describe(artifact: Artifact) -> str:
     lines.append("  certificate:")
     lines += [f"    {k:<28} {_fmt(v)}" for k, v in sorted(cert.items())]
     arrays = artifact.root.get("certificate").items
-    lines += [f"    {k:<28} {np.array2string(np.asarray(v), precision=6)}"
+    rho = scheduling_units(artifact)
+    lines += [f"    {k:<28} {_fmt_array(k, v, rho)}"
               for k, v in sorted(arrays.items())
               if isinstance(v, np.ndarray) and v.ndim == 1 and v.size <= SHOWN_ARRAY_SIZE]
     notes = arrays.get("notes", ())
@@ -69,6 +74,38 @@ def simulate_artifact(path: str, plot_file: str | None = None) -> int:
         plot_runs(results, plot_file, title=str(artifact.attrs["name"]))
         print(f"wrote {plot_file}")
     return 0
+
+
+def scheduling_units(artifact: Artifact) -> list[tuple[str, str]] | None:
+    """(name, unit) of each scheduling parameter, the unit as the stored ``/spec`` gave it
+    (docs/specs.md: default ``deg`` in the robot form, ``none`` in the explicit form); None
+    when the spec has no scheduling list."""
+    import yaml
+
+    try:
+        spec = yaml.safe_load(str(artifact.root.items.get("spec", "")))
+    except yaml.YAMLError:
+        return None
+    entries = spec.get("scheduling") if isinstance(spec, dict) else None
+    if not isinstance(entries, list) or not all(isinstance(e, dict) for e in entries):
+        return None
+    default = "deg" if "robot" in spec else "none"
+    return [(str(e.get("name", f"rho{i + 1}")), str(e.get("unit", default))) for i, e in enumerate(entries)]
+
+
+def _fmt_array(key: str, v, rho) -> str:
+    """A short certificate array; a point or rate of ρ per parameter in the spec's units (the
+    artifact holds radians)."""
+    v = np.asarray(v)
+    if key not in SCHEDULING_POINTS or rho is None or len(rho) != v.size or v.dtype.kind != "f":
+        return np.array2string(v, precision=6)
+    rate = SCHEDULING_POINTS[key] == "/s"
+    parts = []
+    for (name, unit), x in zip(rho, v):
+        shown = np.rad2deg(x) if unit == "deg" else x
+        label = ("" if unit == "none" else f" {unit}") + ("/s" if rate else "")
+        parts.append(f"{name}{chr(39) if rate else ''} = {shown:.6g}{label}")
+    return ", ".join(parts)
 
 
 def _fmt(v) -> str:
