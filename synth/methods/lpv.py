@@ -17,6 +17,7 @@ re-checks the closed loop on a refined grid; the runtime law is ``runtime.laws.l
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 import time
 from dataclasses import dataclass
@@ -30,6 +31,7 @@ from runtime.layouts import LAYOUTS, LPV_STACKS
 from runtime.lpv_formulas import state_feedback_form
 from runtime.lpv_plant import ExpressionBasis, ExpressionPlant, QuasiLPVPlant
 from runtime.stored import robot_to_group
+from synth.errors import InfeasibleError
 from synth.lpv import (LPVCertificate, LPVOutputFeedback, LPVProblem, LPVStateFeedback,
                        SolveStats, rate_vertices, refined_grid)
 from synth.problems.quasi_lpv import quasi_lpv_problem
@@ -44,6 +46,12 @@ from synth.verify.frozen_bound import frozen_gamma_bound
 from synth.verify.lpv import certify_output_feedback, certify_state_feedback
 
 UNITS = {"deg": np.pi / 180.0, "rad": 1.0, "none": 1.0}
+#: When a design fails its certificate, the defaults re-solve with the margin this many times
+#: larger, up to MAX_MARGIN (the largest ``synthesis.margin`` a spec may set), then once on
+#: the solve grid with its midpoints added, if that grid has at most MAX_DENSE_POINTS points.
+MARGIN_STEP = 10.0
+MAX_MARGIN = 1e-2
+MAX_DENSE_POINTS = 2000
 #: Plant matrices that may be left out of an explicit spec (zero of the implied size).
 OPTIONAL_ZERO = ("C2", "D11")
 
@@ -70,6 +78,9 @@ class SynthesisOptions:
     solver : str
         "auto" (structured interior-point method, Clarabel if it does not converge) or
         "clarabel" (``synth.solvers.lmi_core.SOLVERS``).
+    adjust : bool
+        When the certificate fails, re-solve with larger margins and then a denser solve
+        grid until it holds (:func:`until_certified`); false: solve once, as given.
     """
 
     backoff: float
@@ -78,6 +89,7 @@ class SynthesisOptions:
     reconstruction_slack: float
     check_factor: int
     solver: str
+    adjust: bool = True
 
 
 @dataclass(frozen=True)
@@ -225,16 +237,73 @@ def read_explicit_plant(section: Section, stacks: dict, names: tuple[str, ...]) 
     return ExpressionPlant(names, read)
 
 
+def probe_points(grid: np.ndarray, check_factor: int) -> np.ndarray:
+    """Every point an expression may be evaluated at: the solve grid, its certificate grid,
+    and those of the denser grid :func:`until_certified` may solve on."""
+    sets = [grid, refined_grid(grid, check_factor)]
+    dense = refined_grid(grid, 2)
+    if grid.shape[0] < dense.shape[0] <= MAX_DENSE_POINTS:
+        sets.append(refined_grid(dense, check_factor))
+    return np.unique(np.concatenate(sets), axis=0)
+
+
+def _first_failure(expr, names: tuple[str, ...], points: np.ndarray):
+    """(point, message) of the first of ``points`` where ``expr`` fails, or None."""
+    try:
+        expr.evaluate({n: points[:, j] for j, n in enumerate(names)})
+        return None
+    except ExpressionError:
+        pass
+    for point in points:
+        try:
+            expr.evaluate({n: point[j:j + 1] for j, n in enumerate(names)})
+        except ExpressionError as exc:
+            return point, str(exc)
+    return points[0], "fails"                       # pragma: no cover - vectorized only
+
+
+def check_expressions(spec: Spec, names: tuple[str, ...], grid: np.ndarray, points: np.ndarray,
+                      entries) -> None:
+    """SpecError (file, line, key) for the first expression of ``entries`` — (key path,
+    what, Expr) triples — that divides by zero, overflows or is otherwise not finite at one
+    of ``points``, so that it is refused before anything is solved."""
+    on_grid = {tuple(p) for p in grid}
+    for path, what, expr in entries:
+        found = _first_failure(expr, names, points)
+        if found is None:
+            continue
+        point, message = found
+        at = ", ".join(f"{n} = {v:g}" for n, v in zip(names, point))
+        which = "solve grid" if tuple(point) in on_grid else \
+            "grid the certificate (or a denser re-solve) evaluates"
+        raise spec.error(f"{what}{message} at {at}, a point of the {which}", path,
+                         "an expression finite on the whole scheduling range")
+
+
+def _basis_entries(key: str, basis: ExpressionBasis):
+    for i, f in enumerate(basis.functions):
+        yield (key, i), "", f
+        for j, g in enumerate(basis.gradients[i]):
+            yield (key, i), f"the derivative d/d{basis.names[j]} ({g}) of this basis function: ", g
+
+
+def _plant_entries(plant: ExpressionPlant):
+    for key, m in plant.matrices.items():
+        for k, e in enumerate(m.entries):
+            yield ("plant", key, k // m.cols, k % m.cols), "", e
+
+
 def _read_options(root: Section, output_feedback: bool) -> SynthesisOptions:
     s = root.section("synthesis", optional=True)
     options = SynthesisOptions(
         backoff=s.number("backoff", 1.15, min=1.0, max=10.0),
-        margin=s.number("margin", 1e-6, min=0.0, strict_min=True, max=1e-2),
+        margin=s.number("margin", 1e-6, min=0.0, strict_min=True, max=MAX_MARGIN),
         constant_hat=s.boolean("constant_hat", False) if output_feedback else False,
         reconstruction_slack=s.number("reconstruction_slack", RECONSTRUCTION_SLACK, min=0.0,
                                       max=0.5) if output_feedback else 0.0,
         check_factor=s.integer("check_factor", 2, min=2, max=8),
-        solver=s.string("solver", "auto", choices=SOLVERS))
+        solver=s.string("solver", "auto", choices=SOLVERS),
+        adjust=s.boolean("adjust", True))
     s.finish()
     return options
 
@@ -277,6 +346,12 @@ def _read(spec: Spec, kind: str, output_feedback: bool) -> LPVDesignProblem:
         ctrl.finish()
     options = _read_options(root, of)
     root.finish()
+    entries = list(_basis_entries("basis", basis))
+    if of and basis_y is not basis:
+        entries += list(_basis_entries("basis_y", basis_y))
+    if not from_robot:
+        entries += list(_plant_entries(model))
+    check_expressions(spec, names, grid, probe_points(grid, options.check_factor), entries)
     active = np.any(lpv.basis_at(grid)[1] != 0, axis=(0, 1))
     if of:
         active |= np.any(lpv.basis_at(grid, "y")[1] != 0, axis=(0, 1))
@@ -303,10 +378,9 @@ def _progress(message: str) -> None:
     print(f"  {message}", file=sys.stderr, flush=True)
 
 
-def _solved(problem: LPVDesignProblem, design):
-    """``design()`` with one stderr line before (grid size) and one after (assembly and solver
-    timings)."""
-    lpv = problem.lpv
+def _solved(problem: LPVDesignProblem, lpv: LPVProblem, design):
+    """``design()`` on ``lpv`` with one stderr line before (grid size) and one after (assembly
+    and solver timings)."""
     _progress(f"{problem.kind}: {lpv.grid.shape[0]} grid points x rate vertices, "
               f"{lpv.m} parameter(s), assembling and solving ...")
     t0 = time.perf_counter()
@@ -319,21 +393,142 @@ def _solved(problem: LPVDesignProblem, design):
     return solution
 
 
+@dataclass(frozen=True)
+class Adjusted:
+    """What :func:`until_certified` did: the ``margin`` the kept design was solved with, a
+    line per attempt (``notes``), and, when the certificate still fails, which knobs to turn
+    (``hint``, empty otherwise)."""
+
+    margin: float
+    notes: tuple[str, ...]
+    hint: str
+
+
+@dataclass(frozen=True)
+class SFDesign(LPVStateFeedback):
+    """An :class:`LPVStateFeedback` reached by :func:`until_certified` (``adjusted``)."""
+
+    adjusted: Adjusted | None = None
+
+
+@dataclass(frozen=True)
+class OFDesign(LPVOutputFeedback):
+    """An :class:`LPVOutputFeedback` reached by :func:`until_certified` (``adjusted``)."""
+
+    adjusted: Adjusted | None = None
+
+
+def _holds(cert: LPVCertificate) -> bool:
+    """The four checks of :func:`_certificate`."""
+    return bool(cert.max_lmi_eig < 0 and cert.min_X_eig > 0 and cert.gamma_certified <= cert.gamma
+                and cert.max_pole_real < 0)
+
+
+def _attempt(grid: np.ndarray, margin: float, cert: LPVCertificate) -> str:
+    where = np.round(cert.worst_point, 4).tolist()
+    verdict = "passed" if _holds(cert) else (
+        f"failed, max LMI eig {cert.max_lmi_eig:.2e} at rho = {where}, certified gamma "
+        f"{cert.gamma_certified:.4g} > {cert.gamma:.4g}" if cert.gamma_certified > cert.gamma
+        else f"failed, max LMI eig {cert.max_lmi_eig:.2e} at rho = {where}")
+    return f"margin {margin:g} on {grid.shape[0]} solve points: certificate {verdict}"
+
+
+def until_certified(problem: LPVDesignProblem, design) -> LPVStateFeedback | LPVOutputFeedback:
+    """``design(lpv, margin)`` (a solution with its certificate on the refined grid) re-run
+    until the certificate holds.
+
+    The LMIs are imposed at grid points only, with a strictness margin ε relative to their
+    scale; between grid points they may fail by more than ε (a user's one-parameter plant
+    failed by 5e-3 at margin 1e-6, on 5 and on 33 points alike, and passed at 1e-3).  So a
+    failed certificate is followed by solves with the margin ×MARGIN_STEP up to MAX_MARGIN,
+    stopping at the first that passes or is infeasible, and then by one solve on the grid
+    with its midpoints added (at most MAX_DENSE_POINTS points) at the last feasible margin.
+    A design that passes at once is returned unchanged.  Every attempt is a progress line and
+    a note; the design kept is the one that passed, or else the last one solved, with a
+    ``hint`` naming the knobs left.  ``synthesis.adjust: false`` solves once.
+    """
+    o, lpv = problem.options, problem.lpv
+    margin = o.margin
+    sol = design(lpv, margin)
+    cert = sol.certificate
+    notes = [_attempt(lpv.grid, margin, cert)]
+    if _holds(cert) or not o.adjust:
+        return sol
+
+    def retry(grid_lpv, m, why):
+        _progress(f"{problem.kind}: {notes[-1]}; {why}")
+        try:
+            return design(grid_lpv, m)
+        except InfeasibleError as exc:
+            notes.append(f"margin {m:g} on {grid_lpv.grid.shape[0]} solve points: no solution "
+                         f"({str(exc)[:120]})")
+            return None
+
+    while not _holds(cert) and margin < MAX_MARGIN:
+        nxt = min(MAX_MARGIN, margin * MARGIN_STEP)
+        cand = retry(lpv, nxt, f"re-solving with synthesis.margin {nxt:g}")
+        if cand is None:
+            break
+        sol, margin, cert = cand, nxt, cand.certificate
+        notes.append(_attempt(lpv.grid, margin, cert))
+    if not _holds(cert):
+        dense = refined_grid(lpv.grid, 2)
+        if lpv.grid.shape[0] < dense.shape[0] <= MAX_DENSE_POINTS:
+            dense_lpv = dataclasses.replace(lpv, grid=dense)
+            cand = retry(dense_lpv, margin, f"re-solving on {dense.shape[0]} points (midpoints "
+                                            "added)")
+            if cand is not None:
+                sol, cert = cand, cand.certificate
+                notes.append(_attempt(dense, margin, cert))
+    hint = ""
+    if _holds(cert):
+        first = notes[0].split(":")[0]
+        notes.insert(0, f"the defaults did not certify ({first}); re-solved until the "
+                        f"certificate held: set synthesis.margin: {margin:g}"
+                        + (f" and {sol.problem.grid.shape[0]} grid points" if
+                           sol.problem.grid.shape[0] != lpv.grid.shape[0] else "")
+                        + " in the spec to solve once")
+    else:
+        where = np.round(cert.worst_point, 4).tolist()
+        hint = (f"the certificate still fails after margins up to {margin:g} and "
+                f"{sol.problem.grid.shape[0]} solve points (worst at rho = {where}): add "
+                "scheduling points around there, try a richer basis, smaller rate bounds or a "
+                "smaller range" + (", or a larger synthesis.reconstruction_slack"
+                                   if problem.kind == "lpv_of" else ""))
+        notes.append(hint)
+    _progress(f"{problem.kind}: {notes[-1]}")
+    cls = SFDesign if isinstance(sol, LPVStateFeedback) else OFDesign
+    fields = {f.name: getattr(sol, f.name) for f in dataclasses.fields(sol)}
+    fields["adjusted"] = Adjusted(margin, tuple(notes), hint)
+    return cls(**fields)
+
+
+def _checked(solution, factor: int):
+    """``solution`` with its certificate on the grid ``factor`` times finer than its own."""
+    grid = refined_grid(solution.problem.grid, factor)
+    certify = certify_state_feedback if isinstance(solution, LPVStateFeedback) else \
+        certify_output_feedback
+    return dataclasses.replace(solution, certificate=certify(solution, grid))
+
+
 def solve_lpv_sf(problem: LPVDesignProblem) -> LPVStateFeedback:
-    """The state-feedback LMIs of Eq. (3.33) on the grid."""
+    """The state-feedback LMIs of Eq. (3.33) on the grid, until certified."""
     o = problem.options
-    return _solved(problem, lambda: lpv_state_feedback(
-        problem.lpv, backoff=o.backoff, margin=o.margin, certify=False, solver=o.solver,
-        progress=_progress))
+    return until_certified(problem, lambda lpv, margin: _checked(_solved(
+        problem, lpv, lambda: lpv_state_feedback(
+            lpv, backoff=o.backoff, margin=margin, certify=False, solver=o.solver,
+            progress=_progress)), o.check_factor))
 
 
 def solve_lpv_of(problem: LPVDesignProblem) -> LPVOutputFeedback:
-    """The output-feedback LMIs (3.36)–(3.38) (or the constant-hat variant) on the grid."""
+    """The output-feedback LMIs (3.36)–(3.38) (or the constant-hat variant) on the grid,
+    until certified."""
     o = problem.options
-    return _solved(problem, lambda: lpv_output_feedback(
-        problem.lpv, backoff=o.backoff, margin=o.margin, constant_hat=o.constant_hat,
-        reconstruction_slack=o.reconstruction_slack, certify=False, solver=o.solver,
-        progress=_progress))
+    return until_certified(problem, lambda lpv, margin: _checked(_solved(
+        problem, lpv, lambda: lpv_output_feedback(
+            lpv, backoff=o.backoff, margin=margin, constant_hat=o.constant_hat,
+            reconstruction_slack=o.reconstruction_slack, certify=False, solver=o.solver,
+            progress=_progress)), o.check_factor))
 
 
 def _certificate(problem: LPVDesignProblem, cert: LPVCertificate, t0: float,
@@ -358,12 +553,25 @@ def _certificate(problem: LPVDesignProblem, cert: LPVCertificate, t0: float,
         notes=notes or [])
 
 
+def _closed_loop_check(problem: LPVDesignProblem, solution):
+    """The certificate :func:`until_certified` kept, or (a design read back from an artifact)
+    the re-check on the grid ``check_factor`` times finer than the solution's solve grid."""
+    if solution.certificate is not None:
+        return solution.certificate
+    return _checked(solution, problem.options.check_factor).certificate
+
+
+def _adjust_notes(solution) -> list:
+    adjusted = getattr(solution, "adjusted", None)
+    return list(adjusted.notes) if adjusted is not None else []
+
+
 def certify_lpv_sf(problem: LPVDesignProblem, solution: LPVStateFeedback) -> Certificate:
-    """The closed loop re-checked on the grid ``check_factor`` times finer than the solve grid."""
+    """The closed loop re-checked on the grid ``check_factor`` times finer than the solve
+    grid; notes say what :func:`until_certified` re-solved, if anything."""
     t0 = time.perf_counter()
-    cert = certify_state_feedback(solution, refined_grid(problem.lpv.grid,
-                                                         problem.options.check_factor))
-    return _certificate(problem, cert, t0)
+    cert = _closed_loop_check(problem, solution)
+    return _certificate(problem, cert, t0, notes=_adjust_notes(solution))
 
 
 def certify_lpv_of(problem: LPVDesignProblem, solution: LPVOutputFeedback) -> Certificate:
@@ -373,10 +581,9 @@ def certify_lpv_of(problem: LPVDesignProblem, solution: LPVOutputFeedback) -> Ce
     (:func:`synth.verify.frozen_bound.frozen_gamma_bound`), attained at ``frozen_bound_point``.
     """
     t0 = time.perf_counter()
-    cert = certify_output_feedback(solution, refined_grid(problem.lpv.grid,
-                                                          problem.options.check_factor))
-    bound = frozen_gamma_bound(problem.lpv)
-    notes = list(bound.skipped)
+    cert = _closed_loop_check(problem, solution)
+    bound = frozen_gamma_bound(solution.problem)
+    notes = _adjust_notes(solution) + list(bound.skipped)
     if not bound.rate_box_has_zero:
         notes.append("gamma_frozen_bound does not bound gamma: the rate box excludes 0")
     return _certificate(problem, cert, t0, {"gamma_frozen_bound": bound.gamma},
@@ -394,13 +601,15 @@ def _basis_items(basis: ExpressionBasis, which: str, solution_attrs: dict) -> di
 def _store(problem: LPVDesignProblem, solution, root: Group) -> Group:
     """/problem (grid, rates, per-point plant stacks, plant model, options) and /solution
     (basis, X, scalings, γ); returns the /solution group."""
-    lpv, model = problem.lpv, problem.model
+    lpv, model = solution.problem, problem.model       # the grid the design was solved on
     stacks = model(lpv.grid)
     prob = root.group("problem")
     prob.items.update({"rho": lpv.grid, "rho_names": lpv.names, "rate_bounds": lpv.rate_bounds})
     prob.items.update({k: np.array(stacks[k]) for k in LPV_STACKS[problem.kind]})
     o = problem.options
-    prob.items["synthesis"] = Group({"backoff": o.backoff, "margin": o.margin,
+    adjusted = getattr(solution, "adjusted", None)
+    margin = o.margin if adjusted is None else adjusted.margin
+    prob.items["synthesis"] = Group({"backoff": o.backoff, "margin": margin,
                                      "constant_hat": o.constant_hat,
                                      "reconstruction_slack": o.reconstruction_slack,
                                      "check_factor": o.check_factor, "solver": o.solver})
@@ -470,9 +679,18 @@ def load_lpv_of(artifact: Artifact) -> tuple[LPVDesignProblem, LPVOutputFeedback
                                       None, NO_STATS)
 
 
-def summary_lpv_sf(problem: LPVDesignProblem, solution: LPVStateFeedback,
-                   cert: Certificate) -> str:
-    """One line: γ, its grid infimum and back-off, the certificate's figures."""
+def _adjust_text(solution) -> str:
+    """What the defaults changed, or which knob to turn, for the one-line summary."""
+    adjusted = getattr(solution, "adjusted", None)
+    if adjusted is None:
+        return ""
+    if adjusted.hint:
+        return f"; {adjusted.hint}"
+    return (f"; certified after re-solving at synthesis.margin {adjusted.margin:g} on "
+            f"{solution.problem.grid.shape[0]} solve points (the spec's settings failed)")
+
+
+def _figures_line(solution, cert: Certificate) -> str:
     f = cert.figures
     return (f"gamma = {solution.gamma:.4f} (grid infimum {solution.gamma_opt:.4f}, backoff "
             f"{solution.backoff:g}); certified gamma {f['gamma_certified']:.4f} on "
@@ -481,10 +699,17 @@ def summary_lpv_sf(problem: LPVDesignProblem, solution: LPVStateFeedback,
             f"max cond X {f['max_cond_X']:.3g}")
 
 
+def summary_lpv_sf(problem: LPVDesignProblem, solution: LPVStateFeedback,
+                   cert: Certificate) -> str:
+    """One line: γ, its grid infimum and back-off, the certificate's figures, and what the
+    defaults re-solved (or which knob to turn)."""
+    return _figures_line(solution, cert) + _adjust_text(solution)
+
+
 def summary_lpv_of(problem: LPVDesignProblem, solution: LPVOutputFeedback,
                    cert: Certificate) -> str:
     """:func:`summary_lpv_sf`'s line and the frozen-point bound."""
     f = cert.figures
     point = np.round(cert.arrays["frozen_bound_point"], 4).tolist()
-    return (f"{summary_lpv_sf(problem, solution, cert)}; frozen-point LTI bound "
-            f"{f['gamma_frozen_bound']:.4f} at rho = {point}")
+    return (f"{_figures_line(solution, cert)}; frozen-point LTI bound "
+            f"{f['gamma_frozen_bound']:.4f} at rho = {point}{_adjust_text(solution)}")
