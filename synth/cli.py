@@ -229,7 +229,15 @@ def _simulate(args) -> int:
     if target.suffix in (".yaml", ".yml"):
         import tempfile
 
-        from synth.build import build
+        from synth.build import build, kind_of, read_problem
+        from synth.spec import load_spec
+        spec = load_spec(target)                     # refuse before solving, not after
+        if getattr(read_problem(kind_of(spec), spec), "simulation", None) is None:
+            form = "robot" if spec.root.has("robot") else "explicit-plant"
+            print(f"error: {target}: cannot be simulated: this {form} {spec.root.raw('kind')} spec "
+                  "has no 'simulation' section" + ("" if form == "robot" else " (explicit plants "
+                  "have none; give a robot form to simulate)"), file=sys.stderr)
+            return EXIT_BAD_INPUT
         with tempfile.TemporaryDirectory() as tmp:
             report = build(target, tmp)
             return simulate_artifact(report.artifact, args.plot)

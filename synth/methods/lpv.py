@@ -452,8 +452,14 @@ def until_certified(problem: LPVDesignProblem, design) -> LPVStateFeedback | LPV
     sol = design(lpv, margin)
     cert = sol.certificate
     notes = [_attempt(lpv.grid, margin, cert)]
-    if _holds(cert) or not o.adjust:
+    if _holds(cert):
         return sol
+    cls = SFDesign if isinstance(sol, LPVStateFeedback) else OFDesign
+    fields = {f.name: getattr(sol, f.name) for f in dataclasses.fields(sol)}
+    if not o.adjust:
+        hint = (f"{notes[0]}; synthesis.adjust is false: raise synthesis.margin (up to "
+                f"{MAX_MARGIN:g}) or drop adjust: false to let the defaults re-solve")
+        return cls(**fields, adjusted=Adjusted(margin, (hint,), hint))
 
     def retry(grid_lpv, m, why):
         _progress(f"{problem.kind}: {notes[-1]}; {why}")
@@ -497,7 +503,6 @@ def until_certified(problem: LPVDesignProblem, design) -> LPVStateFeedback | LPV
                                    if problem.kind == "lpv_of" else ""))
         notes.append(hint)
     _progress(f"{problem.kind}: {notes[-1]}")
-    cls = SFDesign if isinstance(sol, LPVStateFeedback) else OFDesign
     fields = {f.name: getattr(sol, f.name) for f in dataclasses.fields(sol)}
     fields["adjusted"] = Adjusted(margin, tuple(notes), hint)
     return cls(**fields)
