@@ -7,3 +7,8 @@ class ArtifactError(ValueError):
 
 class ExpressionError(ValueError):
     """An expression string is outside the safe expression language or cannot be evaluated."""
+
+
+class MeasurementError(ValueError):
+    """A control law refused one sample (a measurement field, the time, the scheduling region,
+    or a non-finite result of its own arithmetic); the law's internal state is unchanged."""

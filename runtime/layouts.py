@@ -27,6 +27,13 @@ def robot_part(when: Present | None = None) -> Part:
         Entry(g, F, (), "kg", "payload at the tip", attr="payload")), when)
 
 
+#: The optional per-joint torque limit every robot law clips its torque to (``runtime.laws.limits``).
+TORQUE_LIMIT = Part((
+    Entry("problem/torque_limit", F, ("n",), "N m", "|τ_i| ≤ limit_i, applied by the law "
+          "(`controller.torque_limit`); the command reports `saturated` joints", bound="> 0"),),
+    Present("problem/torque_limit"))
+
+
 def _state_space(group: str, meaning: str) -> tuple[Entry, ...]:
     return (Entry(f"{group}/A", F, ("nk", "nk"), "", meaning),
             Entry(f"{group}/B", F, ("nk", "ny"), "", "input matrix, from y"),
@@ -160,9 +167,11 @@ def lpv_parts(stacks: dict, equation: str) -> tuple[Part, ...]:
     """What ``lpv_sf`` and ``lpv_of`` (Sect. 3.4) share: the grid, the plant ``stacks`` of
     Eq. ``equation``, the options, the plant model (robot or explicit form), basis and X."""
     grid = Part((
-        Entry("problem/rho", F, ("G", "m"), "rad or the parameter's unit", "the solve grid"),
+        Entry("problem/rho", F, ("G", "m"), "rad or the parameter's unit", "the solve grid; "
+              "its range per parameter is the certified box of ρ"),
         Entry("problem/rho_names", S, ("m",), "", "the parameter names expressions use"),
-        Entry("problem/rate_bounds", F, ("m", 2), "per s", "[lower, upper] of each ρ̇"),
+        Entry("problem/rate_bounds", F, ("m", 2), "per s", "[lower, upper] of each ρ̇: the "
+              "certified box of ρ̇"),
         *(Entry(f"problem/{key}", F, ("G", *shape), "", f"{key} of Eq. "
                 f"({equation}) at each grid point")
           for key, shape in stacks.items())))
@@ -174,7 +183,10 @@ def lpv_parts(stacks: dict, equation: str) -> tuple[Part, ...]:
         Entry(s, F, (), "", "rebuild level above the LMIs' γ (`lpv_of`)",
               attr="reconstruction_slack", bound=">= 0"),
         Entry(s, I, (), "", "certificate grid refinement", attr="check_factor", bound="> 0"),
-        Entry(s, S, (), "", "`auto` or `clarabel`", attr="solver")))
+        Entry(s, S, (), "", "`auto` or `clarabel`", attr="solver"),
+        Entry(s, S, (), "", "`refuse` or `clamp`: what the law does with ρ outside the box "
+              "of /problem/rho (each parameter's grid range) or ρ̇ outside /problem/rate_bounds, "
+              "the region the design is certified on", attr="outside_region")))
     q = Present("problem/quasi_lpv")
     robot_form = Part((
         Entry("problem/quasi_lpv/rho_states", I, ("m",), "", "indices into x̃ = [q̃; q̃̇] of "
@@ -221,9 +233,12 @@ LPV_HAT = Part((
 
 
 LAYOUTS = {layout.kind: layout for layout in (
-    Layout("hinf", (LTI_PLANT, GAMMA_SEARCH, *COMPUTED_TORQUE, LTI_SOLUTION)),
-    Layout("h2", (LTI_PLANT, *COMPUTED_TORQUE, LTI_SOLUTION)),
-    Layout("game_hinf", game_hinf_parts()), Layout("game_mixed", game_mixed_parts()),
-    Layout("adaptive_hinf", adaptive_parts()), Layout("neural_hinf", neural_parts()),
-    Layout("lpv_sf", lpv_parts(LPV_STACKS["lpv_sf"], "3.29")),
-    Layout("lpv_of", (*lpv_parts(LPV_STACKS["lpv_of"], "3.34"), LPV_OF_SOLUTION, LPV_HAT)))}
+    Layout("hinf", (LTI_PLANT, GAMMA_SEARCH, *COMPUTED_TORQUE, LTI_SOLUTION, TORQUE_LIMIT)),
+    Layout("h2", (LTI_PLANT, *COMPUTED_TORQUE, LTI_SOLUTION, TORQUE_LIMIT)),
+    Layout("game_hinf", (*game_hinf_parts(), TORQUE_LIMIT)),
+    Layout("game_mixed", (*game_mixed_parts(), TORQUE_LIMIT)),
+    Layout("adaptive_hinf", (*adaptive_parts(), TORQUE_LIMIT)),
+    Layout("neural_hinf", (*neural_parts(), TORQUE_LIMIT)),
+    Layout("lpv_sf", (*lpv_parts(LPV_STACKS["lpv_sf"], "3.29"), TORQUE_LIMIT)),
+    Layout("lpv_of", (*lpv_parts(LPV_STACKS["lpv_of"], "3.34"), LPV_OF_SOLUTION, LPV_HAT,
+                      TORQUE_LIMIT)))}

@@ -219,7 +219,7 @@ def read_controller_period(root: Section, simulation: SimulationPlan | None) -> 
     """``controller.dt`` (s), a multiple of every simulation step."""
     ctrl = root.section("controller", optional=True)
     dt = ctrl.number("dt", 1e-3, min=0.0, strict_min=True, max=1.0, unit="s")
-    ctrl.finish()
+    ctrl.finish(also_allowed=("torque_limit",))     # read by synth.limits_spec
     for _, scenario in (simulation.cases if simulation is not None else ()):
         ratio = dt / scenario.dt
         if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:

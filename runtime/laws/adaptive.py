@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from runtime.artifact import Artifact
-from runtime.laws.base import Command, Measurement
+from runtime.laws.base import JOINT_FIELDS, Advance, GuardedLaw, Measurement
 from runtime.laws.game import (ErrorTransform, positive_definite, positive_period, refused_values,
                                stored_design)
 from runtime.layout import Layout
@@ -110,7 +110,7 @@ class AdaptiveEvaluation:
     theta_rate: np.ndarray
 
 
-class AdaptiveHinfLaw:
+class AdaptiveHinfLaw(GuardedLaw):
     """Adaptive nonlinear H∞ control, Eqs. (4.6)–(4.7), as a Controller.
 
     Parameters
@@ -129,6 +129,8 @@ class AdaptiveHinfLaw:
         Control period (s), also the Euler step of θ̂.
     theta0 : array_like, shape (p,), optional
         θ̂(0), the initial estimate of θ − θ0 (zero, as in Sect. 4.4.2, if omitted).
+    torque_limit : array_like, shape (n,), optional
+        |τ_i| ≤ limit_i (N m), applied to the torque; θ̂ adapts on the unclipped law.
 
     Attributes
     ----------
@@ -136,7 +138,10 @@ class AdaptiveHinfLaw:
         Current estimate, laid out as ``nominal.parameter_vector()``.
     """
 
-    def __init__(self, nominal: PlanarArm, T0, R, S, M_theta, delta, dt: float, theta0=None):
+    stateful = True
+
+    def __init__(self, nominal: PlanarArm, T0, R, S, M_theta, delta, dt: float, theta0=None,
+                 torque_limit=None):
         self.nominal = nominal
         self.dt = positive_period(dt)
         self.transform = ErrorTransform(T0, nominal.n)
@@ -147,11 +152,16 @@ class AdaptiveHinfLaw:
         self.M_theta, self.delta = check_region(M_theta, delta)
         self.theta0 = initial_estimate("theta0", theta0, p, self.M_theta + self.delta)
         self.feedback = self.transform.T12_inv @ np.linalg.inv(R)                # T12⁻¹R⁻¹
-        self.theta_hat = self.theta0.copy()
+        self.theta_hat = self.initial_state()
+        self.inputs = tuple((name, nominal.n) for name in JOINT_FIELDS)
+        self.torque_limit = torque_limit
 
-    def reset(self) -> None:
-        """Return θ̂ to θ̂(0)."""
-        self.theta_hat = self.theta0.copy()
+    def initial_state(self) -> np.ndarray:
+        """θ̂(0)."""
+        return self.theta0.copy()
+
+    def commit(self, state: np.ndarray) -> None:
+        self.theta_hat = state
 
     def evaluate(self, measurement: Measurement, theta_hat: np.ndarray) -> AdaptiveEvaluation:
         """Torque and θ̂̇ of Eqs. (4.6)–(4.7) for a given estimate (no state is changed)."""
@@ -162,12 +172,11 @@ class AdaptiveHinfLaw:
             torque=Y @ (self.theta_nominal + theta_hat) - self.feedback @ e.s,
             theta_rate=projection(theta_hat, phi, self.M_theta, self.delta))
 
-    def step(self, t: float, measurement: Measurement) -> Command:
-        """Torque for this sample, then θ̂ advanced by one Euler step (module docstring)."""
+    def advance(self, t: float, measurement: Measurement) -> Advance:
+        """Torque for this sample and θ̂ advanced by one Euler step (module docstring)."""
         out = self.evaluate(measurement, self.theta_hat)
-        self.theta_hat = clip_to_ball(self.theta_hat + self.dt * out.theta_rate,
-                                      self.M_theta + self.delta)
-        return Command(out.torque)
+        return Advance(out.torque, clip_to_ball(self.theta_hat + self.dt * out.theta_rate,
+                                                self.M_theta + self.delta))
 
 
 def stored_region(artifact: Artifact, layout: Layout, gain: str) -> tuple[np.ndarray, float, float, np.ndarray]:
@@ -184,4 +193,4 @@ def adaptive_hinf_law(artifact: Artifact) -> AdaptiveHinfLaw:
     S, M_theta, delta, theta0 = stored_region(artifact, layout, "S")
     with refused_values("/problem/adaptation"):
         return AdaptiveHinfLaw(design.robot, design.T0, design.R, S, M_theta, delta, design.dt,
-                               theta0)
+                               theta0, design.torque_limit)

@@ -1,4 +1,14 @@
-"""What every control law shares: the measurement it reads, the command it returns, its interface."""
+"""What every control law shares: the measurement it reads, the command it returns, its
+interface, and the guarded step (:class:`GuardedLaw`) that refuses a bad sample.
+
+The refusal policy, the same for every law: a sample whose time or fields the law cannot use
+(wrong type or shape, NaN or inf, time not advancing for a law with state), that lies outside
+a scheduled law's certified region (``outside_region: refuse``), or on which the law's own
+arithmetic gives a non-finite command or state (e.g. q̇ = 1e200 overflowing C(q, q̇) q̇), raises
+:class:`~runtime.errors.MeasurementError` naming the field and the problem, and the law's
+internal state (controller state, parameter estimates, previous time) stays exactly as it was.
+A law never returns a non-finite command.
+"""
 
 from __future__ import annotations
 
@@ -6,6 +16,8 @@ from dataclasses import dataclass, field
 from typing import Mapping, Protocol
 
 import numpy as np
+
+from runtime.errors import ExpressionError, MeasurementError
 
 
 @dataclass(frozen=True)
@@ -58,3 +70,149 @@ class Controller(Protocol):
 
     def step(self, t: float, measurement: Measurement) -> Command:
         """Advance one control period and return the command."""
+
+
+#: The joint-state fields of a :class:`Measurement` a robot law reads, each of shape (n,).
+JOINT_FIELDS = ("q", "qd", "q_ref", "qd_ref", "qdd_ref")
+
+
+def checked_vector(name: str, value, size: int) -> np.ndarray:
+    """``value`` as a float64 array of shape (size,); MeasurementError naming ``name`` if it is
+    missing, not real numbers or of another shape (finiteness is checked by the caller)."""
+    if type(value) is np.ndarray and value.dtype == np.float64:
+        array = value
+    else:
+        if value is None:
+            raise MeasurementError(f"{name} is missing, expected {size} values")
+        try:
+            array = np.asarray(value)
+        except ValueError:                      # ragged nested lists
+            raise MeasurementError(f"{name} is a ragged {type(value).__name__}, expected "
+                                   f"{size} real numbers") from None
+        if array.dtype.kind not in "fiu":
+            raise MeasurementError(f"{name} is {type(value).__name__} of dtype {array.dtype}, "
+                                   f"expected {size} real numbers")
+        array = array.astype(np.float64)
+    if array.shape != (size,):
+        raise MeasurementError(f"{name} has shape {array.shape}, expected ({size},)")
+    return array
+
+
+def refuse_non_finite(names: tuple[str, ...], arrays: tuple[np.ndarray, ...], what: str) -> None:
+    """MeasurementError naming the first entry of ``arrays`` that is NaN or inf (one vectorized
+    test; the loop only runs to name the culprit)."""
+    if np.isfinite(np.concatenate(arrays)).all():
+        return
+    for name, array in zip(names, arrays):
+        bad = np.flatnonzero(~np.isfinite(array))
+        if bad.size:
+            raise MeasurementError(f"{what}{name}[{bad[0]}] is {float(array[bad[0]])!r}, not finite")
+
+
+def checked_time(t, stateful: bool, previous: float | None) -> float:
+    """``t`` as a finite float; for a law with state also ≥ 0 and strictly after ``previous``
+    (its last accepted time, None after a reset)."""
+    if type(t) is not float:
+        if isinstance(t, (bool, np.bool_)) or not isinstance(t, (int, float, np.integer, np.floating)):
+            raise MeasurementError(f"t is {type(t).__name__}, expected a real number of seconds")
+        t = float(t)
+    if not np.isfinite(t):
+        raise MeasurementError(f"t is {t!r}, not finite")
+    if not stateful:
+        return t
+    if previous is None and t < 0:
+        raise MeasurementError(f"t = {t!r} is negative; a law with state starts at t >= 0")
+    if previous is not None and t <= previous:
+        raise MeasurementError(f"t = {t!r} does not advance past the previous sample's "
+                               f"t = {previous!r}")
+    return t
+
+
+@dataclass(frozen=True, slots=True)
+class Advance:
+    """What one step computes before anything is committed: the command's ``u``, the law's next
+    state (``None`` for a law without state) and its status figures."""
+
+    u: np.ndarray
+    state: np.ndarray | None = None
+    status: dict = field(default_factory=dict)
+
+
+def limited(u: np.ndarray, limit: np.ndarray | None, status: dict) -> Command:
+    """The command of ``u`` clipped to ±``limit`` (N m per joint), with ``status["saturated"]``
+    the number of joints at the limit; ``u`` as it is without a limit."""
+    if limit is None:
+        return Command(u, status=status)
+    clipped = np.clip(u, -limit, limit)
+    return Command(clipped, status={**status,
+                                    "saturated": float(np.count_nonzero(np.abs(u) >= limit))})
+
+
+class GuardedLaw:
+    """The step of every law: check the sample, compute into locals, check, then commit.
+
+    A subclass sets ``inputs`` (the Measurement fields it reads, with their lengths),
+    ``stateful`` and ``torque_limit`` ((n,) N m, or None), and implements
+    :meth:`advance` (the law's arithmetic, changing no attribute), :meth:`initial_state` and
+    :meth:`commit`.  :meth:`step` refuses, with :class:`~runtime.errors.MeasurementError`
+    and nothing changed, a time that is not a finite number (and, for a law with state, one
+    that is negative or does not advance), a field of the wrong type or shape or with a NaN
+    or inf, and a non-finite command or next state; a stateless law accepts any finite time
+    (it reads only the sample).  Fields the law does not read are not checked.
+    """
+
+    inputs: tuple[tuple[str, int], ...] = ()
+    stateful: bool = False
+    torque_limit: np.ndarray | None = None
+    _previous_t: float | None = None
+
+    def advance(self, t: float, m: Measurement) -> Advance:
+        """The law's output and next state for one checked sample; must not change ``self``."""
+        raise NotImplementedError
+
+    def initial_state(self):
+        """The state :meth:`reset` returns to (``None`` for a law without state)."""
+        return None
+
+    def commit(self, state) -> None:
+        """Take ``state`` (from :meth:`advance` or :meth:`initial_state`) as the law's state."""
+
+    def reset(self) -> None:
+        """Return to the initial internal state and forget the previous sample's time."""
+        self._previous_t = None
+        self.commit(self.initial_state())
+
+    def checked(self, measurement: Measurement) -> Measurement:
+        """``measurement`` with the fields the law reads checked (MeasurementError naming the
+        field) and converted to float arrays; the same object when nothing needed converting."""
+        if not isinstance(measurement, Measurement):
+            raise MeasurementError(f"measurement is {type(measurement).__name__}, expected a "
+                                   f"runtime.laws.base.Measurement")
+        names = tuple(name for name, _ in self.inputs)
+        given = tuple(getattr(measurement, name) for name in names)
+        arrays = tuple(checked_vector(name, value, size)
+                       for (name, size), value in zip(self.inputs, given))
+        refuse_non_finite(names, arrays, "")
+        if all(a is v for a, v in zip(arrays, given)):
+            return measurement
+        fields = {name: getattr(measurement, name) for name in Measurement.__dataclass_fields__}
+        fields.update(zip(names, arrays))
+        return Measurement(**fields)
+
+    def step(self, t: float, measurement: Measurement) -> Command:
+        """One control period: the command, or MeasurementError with the state unchanged."""
+        t = checked_time(t, self.stateful, self._previous_t)
+        m = self.checked(measurement)
+        try:
+            with np.errstate(all="ignore"):
+                out = self.advance(t, m)
+        except (ArithmeticError, np.linalg.LinAlgError, ExpressionError) as exc:
+            raise MeasurementError(f"the law's arithmetic failed on this sample: {exc}") from None
+        produced = (out.u,) if out.state is None else (out.u, out.state)
+        refuse_non_finite(("u", "state")[:len(produced)], produced,
+                          "the law's arithmetic gave a non-finite result from a finite sample: ")
+        command = limited(out.u, self.torque_limit, out.status)
+        if self.stateful:
+            self.commit(out.state)
+            self._previous_t = t
+        return command

@@ -35,7 +35,8 @@ import numpy as np
 
 from runtime.artifact import Artifact
 from runtime.errors import ArtifactError
-from runtime.laws.base import Command, Measurement
+from runtime.laws.base import JOINT_FIELDS, Advance, GuardedLaw, Measurement
+from runtime.laws.limits import stored_torque_limit
 from runtime.layout import Layout
 from runtime.layouts import LAYOUTS
 from runtime.robots import PlanarArm
@@ -140,7 +141,7 @@ class ErrorTransform:
                                 qdd_r=m.qdd_ref - self.lam @ qd_err)
 
 
-class GameHinfLaw:
+class GameHinfLaw(GuardedLaw):
     """The nonlinear H∞ law of Sect. 3.3 as a :class:`~runtime.laws.base.Controller`.
 
     Parameters
@@ -153,6 +154,8 @@ class GameHinfLaw:
         Control weight of Eq. (3.14), from the same design.
     dt : float
         Control period (s); the law is static, so it only labels the rate.
+    torque_limit : array_like, shape (n,), optional
+        |τ_i| ≤ limit_i (N m), applied to the torque (``runtime.laws.base.limited``).
 
     Notes
     -----
@@ -160,16 +163,15 @@ class GameHinfLaw:
     docstring); exact for any non-singular T12, with no numerical differentiation.
     """
 
-    def __init__(self, nominal: PlanarArm, T0, R, dt: float):
+    def __init__(self, nominal: PlanarArm, T0, R, dt: float, torque_limit=None):
         self.nominal = nominal
         self.dt = positive_period(dt)
         self.transform = ErrorTransform(T0, nominal.n)
         self.R_inv = np.linalg.inv(positive_definite("R", R, nominal.n))
+        self.inputs = tuple((name, nominal.n) for name in JOINT_FIELDS)
+        self.torque_limit = torque_limit
 
-    def reset(self) -> None:
-        """Nothing to reset: the law has no internal state."""
-
-    def step(self, t: float, measurement: Measurement) -> Command:
+    def advance(self, t: float, measurement: Measurement) -> Advance:
         """The torque of Eqs. (3.7)–(3.8) for one sample, shape (n,)."""
         e = self.transform(measurement)
         u = -self.R_inv @ e.s                                                      # Eq. (3.14)
@@ -177,7 +179,7 @@ class GameHinfLaw:
         mass = self.nominal.mass_matrix(q)
         coriolis = self.nominal.coriolis_matrix(q, qd)
         correction = np.linalg.solve(mass, u - coriolis @ e.s)
-        return Command(mass @ (e.qdd_r + self.transform.T12_inv @ correction)
+        return Advance(mass @ (e.qdd_r + self.transform.T12_inv @ correction)
                        + self.nominal.bias_torque(q, qd))
 
 
@@ -206,12 +208,15 @@ class StoredDesign:
         /solution/R, checked symmetric positive definite.
     dt : float
         /solution attribute dt, the control period (s).
+    torque_limit : numpy.ndarray, shape (n,), or None
+        /problem/torque_limit (N m), if the artifact has one.
     """
 
     robot: PlanarArm
     T0: np.ndarray
     R: np.ndarray
     dt: float
+    torque_limit: np.ndarray | None
 
 
 def stored_design(artifact: Artifact, layout: Layout) -> StoredDesign:
@@ -224,11 +229,12 @@ def stored_design(artifact: Artifact, layout: Layout) -> StoredDesign:
     with refused_values("/solution"):
         ErrorTransform(T0, robot.n)
         positive_definite("R", R, robot.n)
-    return StoredDesign(robot, T0, R, layout.attr(artifact, "solution", "dt"))
+    return StoredDesign(robot, T0, R, layout.attr(artifact, "solution", "dt"),
+                        stored_torque_limit(artifact, layout, robot.n))
 
 
 def _law(design: StoredDesign) -> GameHinfLaw:
-    return GameHinfLaw(design.robot, design.T0, design.R, design.dt)
+    return GameHinfLaw(design.robot, design.T0, design.R, design.dt, design.torque_limit)
 
 
 def game_hinf_law(artifact: Artifact) -> GameHinfLaw:

@@ -25,7 +25,15 @@ Where ρ comes from:
 - explicit-expression artifacts: ``Measurement.rho`` (and ``rho_dot``) carry ρ, ρ̇, and
   ``Measurement.q`` carries the plant's state x (state feedback) or measurement y (output
   feedback); the law returns the plant input u.  :meth:`LPVStateFeedbackLaw.control` and
-  :meth:`LPVOutputFeedbackLaw.output` offer the same without a Measurement.
+  :meth:`LPVOutputFeedbackLaw.output` offer the same without a Measurement (and without the
+  checks of :class:`~runtime.laws.base.GuardedLaw` and the region).
+
+The certified region (:class:`Region`) is the box of ρ spanned by the solve grid and the box
+of ρ̇ of the rate bounds; outside it the law refuses the sample or clamps ρ, ρ̇ onto the box,
+as the artifact's ``outside_region`` says, and reports ``status["clamped"]`` (0 or 1).  ρ̇ is
+checked where the law knows it: always for output feedback, for robot-derived state feedback
+on the scheduled position errors (their rate is the measured velocity error); the explicit
+state-feedback law does not read ρ̇.
 """
 
 from __future__ import annotations
@@ -36,9 +44,10 @@ from typing import Callable
 import numpy as np
 
 from runtime.artifact import Artifact
-from runtime.errors import ArtifactError, ExpressionError
-from runtime.laws.base import Command, Measurement
+from runtime.errors import ArtifactError, ExpressionError, MeasurementError
+from runtime.laws.base import JOINT_FIELDS, Advance, GuardedLaw, Measurement
 from runtime.laws.game import positive_period
+from runtime.laws.limits import stored_torque_limit
 from runtime.layout import Layout
 from runtime.layouts import LAYOUTS, LPV_STACKS
 from runtime.lpv_formulas import (ControllerHat, LPVController, combine, of_constant_terms,
@@ -56,6 +65,66 @@ def robot_torque(plant: QuasiLPVPlant, m: Measurement, u: np.ndarray) -> np.ndar
             + robot.friction_torque(m.qd) + robot.gravity_torque(m.q))
 
 
+#: What a scheduled law may do with a sample outside its certified region.
+OUTSIDE_REGION = ("refuse", "clamp")
+
+
+@dataclass(frozen=True)
+class Region:
+    """The certified box of a scheduled law and what the law does outside it.
+
+    Attributes
+    ----------
+    names : tuple of str
+        The parameters' names, for messages.
+    lower, upper : numpy.ndarray, shape (m,)
+        The range of ρ: the solve grid's minimum and maximum of each parameter.
+    rate_lower, rate_upper : numpy.ndarray, shape (m,)
+        The rate bounds of ρ̇.
+    clamp : bool
+        Clamp ρ, ρ̇ onto the box (``outside_region: clamp``) instead of refusing the sample.
+    """
+
+    names: tuple[str, ...]
+    lower: np.ndarray
+    upper: np.ndarray
+    rate_lower: np.ndarray
+    rate_upper: np.ndarray
+    clamp: bool
+
+    def admit(self, rho: np.ndarray, rho_dot: np.ndarray | None, rate_known=None):
+        """(ρ, ρ̇, clamped): the values the law is evaluated at.  ``rate_known`` masks the
+        entries of ρ̇ that are measured (all if None).  MeasurementError naming the parameter
+        and the box if a value lies outside and the region does not clamp."""
+        inside = (rho >= self.lower) & (rho <= self.upper)
+        rate_inside = True if rho_dot is None else (
+            (rho_dot >= self.rate_lower) & (rho_dot <= self.rate_upper))
+        if rate_known is not None and rho_dot is not None:
+            rate_inside = rate_inside | ~rate_known
+        if np.all(inside) and np.all(rate_inside):
+            return rho, rho_dot, False
+        if not self.clamp:
+            if not np.all(inside):
+                j = int(np.flatnonzero(~inside)[0])
+                raise MeasurementError(
+                    f"rho '{self.names[j]}' = {float(rho[j])!r} lies outside the certified range "
+                    f"[{float(self.lower[j])!r}, {float(self.upper[j])!r}] (outside_region: refuse)")
+            j = int(np.flatnonzero(~rate_inside)[0])
+            raise MeasurementError(
+                f"rho_dot '{self.names[j]}' = {float(rho_dot[j])!r} lies outside the rate bounds "
+                f"[{float(self.rate_lower[j])!r}, {float(self.rate_upper[j])!r}] (outside_region: refuse)")
+        rho = np.clip(rho, self.lower, self.upper)
+        if rho_dot is not None:
+            clipped = np.clip(rho_dot, self.rate_lower, self.rate_upper)
+            rho_dot = clipped if rate_known is None else np.where(rate_known, clipped, rho_dot)
+        return rho, rho_dot, True
+
+
+def region_status(region: Region | None, clamped: bool) -> dict:
+    """``{"clamped": 0.0 or 1.0}`` for a law with a region, nothing without one."""
+    return {} if region is None else {"clamped": float(clamped)}
+
+
 def _vector(name: str, value, size: int) -> np.ndarray:
     if value is None:
         raise ValueError(f"this LPV law needs Measurement.{name} ({size} values)")
@@ -65,7 +134,7 @@ def _vector(name: str, value, size: int) -> np.ndarray:
     return arr
 
 
-class LPVStateFeedbackLaw:
+class LPVStateFeedbackLaw(GuardedLaw):
     """u = F(ρ) x of Eq. (3.31)'s law, from stored X_i and basis strings.
 
     Parameters
@@ -79,17 +148,28 @@ class LPVStateFeedbackLaw:
         The design's balancing T (see ``runtime.lpv_formulas.sf_gain``).
     dt : float
         Control period (s); the law is static.
+    region : Region, optional
+        The certified box (module docstring); no check without one.
+    torque_limit : ndarray, shape (n,), optional
+        |τ_i| ≤ limit_i (N m) of a robot-derived law.
     """
 
-    def __init__(self, plant, basis: ExpressionBasis, X, state_scaling, dt: float):
+    def __init__(self, plant, basis: ExpressionBasis, X, state_scaling, dt: float,
+                 region: Region | None = None, torque_limit=None):
         self.plant, self.basis = plant, basis
         self.X = np.asarray(X, float)
         self.state_scaling = np.asarray(state_scaling, float)
         self.dt = positive_period(dt)
         self.m = len(basis.names)
-
-    def reset(self) -> None:
-        """Nothing to reset: the law is static."""
+        self.region, self.torque_limit = region, torque_limit
+        if isinstance(plant, QuasiLPVPlant):
+            n = plant.robot.n
+            self.inputs = tuple((name, n) for name in JOINT_FIELDS)
+            self.rho_index = np.array(plant.rho_states)
+            self.rate_known = self.rho_index < n      # ρ̇ of a position error is measured
+            self.rate_index = np.where(self.rate_known, self.rho_index + n, 0)
+        else:
+            self.inputs = (("q", self.X.shape[-1]), ("rho", self.m))
 
     def gain(self, rho) -> np.ndarray:
         """F(ρ), shape (nu, n)."""
@@ -102,12 +182,20 @@ class LPVStateFeedbackLaw:
         """u = F(ρ) x."""
         return self.gain(rho) @ np.asarray(x, float)
 
-    def step(self, t: float, measurement: Measurement) -> Command:
+    def advance(self, t: float, measurement: Measurement) -> Advance:
+        m = measurement
         if isinstance(self.plant, QuasiLPVPlant):
-            x = np.concatenate([measurement.q - measurement.q_ref, measurement.qd - measurement.qd_ref])
-            u = self.control(x, x[list(self.plant.rho_states)])
-            return Command(robot_torque(self.plant, measurement, u))
-        return Command(self.control(measurement.q, measurement.rho))
+            x = np.concatenate([m.q - m.q_ref, m.qd - m.qd_ref])
+            rho, clamped = x[self.rho_index], False
+            if self.region is not None:
+                rho, _, clamped = self.region.admit(rho, x[self.rate_index], self.rate_known)
+            u = robot_torque(self.plant, m, self.control(x, rho))
+        else:
+            rho, clamped = m.rho, False
+            if self.region is not None:
+                rho, _, clamped = self.region.admit(rho, None)
+            u = self.control(m.q, rho)
+        return Advance(u, status=region_status(self.region, clamped))
 
 
 class PointExpressions:
@@ -153,7 +241,7 @@ def plant_split(plant) -> PlantSplit | None:
     return PlantSplit(constant, lambda rho: entries.at(rho).reshape(a.rows, a.cols))
 
 
-class LPVOutputFeedbackLaw:
+class LPVOutputFeedbackLaw(GuardedLaw):
     """The dynamic controller (3.35) rebuilt online, bilinear discretization (module docstring).
 
     Where the plant's only ρ-dependent block is A (:func:`plant_split`), everything else —
@@ -177,11 +265,18 @@ class LPVOutputFeedbackLaw:
         The constant Â_K, B̂_K, Ĉ_K, D_K of the book's variant.
     dt : float
         Control period (s).
+    region : Region, optional
+        The certified box (module docstring); no check without one.
+    torque_limit : ndarray, shape (n,), optional
+        |τ_i| ≤ limit_i (N m) of a robot-derived law.
     """
+
+    stateful = True
 
     def __init__(self, plant, basis_x: ExpressionBasis, basis_y: ExpressionBasis, X, Y,
                  state_scaling, input_scaling, output_scaling, gamma: float,
-                 hat: ControllerHat | None, dt: float):
+                 hat: ControllerHat | None, dt: float, region: Region | None = None,
+                 torque_limit=None):
         self.plant, self.basis_x, self.basis_y = plant, basis_x, basis_y
         self.X, self.Y = np.asarray(X, float), np.asarray(Y, float)
         self.scalings = tuple(np.asarray(s, float) for s in (state_scaling, input_scaling,
@@ -199,10 +294,19 @@ class LPVOutputFeedbackLaw:
         self.phi = PointExpressions(basis_x.functions, basis_x.names)
         self.psi_dpsi = PointExpressions(                # ψ, then ∂ψ/∂ρ row-major
             basis_y.functions + tuple(g for row in basis_y.gradients for g in row), basis_y.names)
+        self.region, self.torque_limit = region, torque_limit
+        if isinstance(plant, QuasiLPVPlant):
+            self.inputs = tuple((name, plant.robot.n) for name in JOINT_FIELDS)
+            self.rho_index = np.array(plant.rho_states)   # position errors (checked at load)
+        else:
+            self.inputs = (("q", self.scalings[2].size), ("rho", self.m), ("rho_dot", self.m))
 
-    def reset(self) -> None:
-        """Controller state back to zero."""
-        self.x_k = np.zeros(self.X.shape[-1])
+    def initial_state(self) -> np.ndarray:
+        """x_K = 0."""
+        return np.zeros(self.X.shape[-1])
+
+    def commit(self, state: np.ndarray) -> None:
+        self.x_k = state
 
     def matrices(self, rho, rho_dot) -> LPVController:
         """(A_K, B_K, C_K, D_K) at one (ρ, ρ̇), each without the leading point axis."""
@@ -219,24 +323,32 @@ class LPVOutputFeedbackLaw:
                              self.X, self.Y, *self.scalings, self.gamma, self.hat)
         return LPVController(K.AK[0], K.BK[0], K.CK[0], K.DK[0])
 
+    def update(self, y: np.ndarray, rho, rho_dot) -> Advance:
+        """u = C_K x_K + D_K y and x_K advanced one period (nothing is changed)."""
+        K = self.matrices(rho, rho_dot)
+        half = 0.5 * self.dt * K.AK
+        return Advance(K.CK @ self.x_k + K.DK @ y, np.linalg.solve(
+            self.eye - half, (self.eye + half) @ self.x_k + self.dt * (K.BK @ y)))
+
     def output(self, y, rho, rho_dot) -> np.ndarray:
         """u = C_K x_K + D_K y, then advance x_K one period."""
-        K = self.matrices(rho, rho_dot)
-        y = np.asarray(y, float)
-        u = K.CK @ self.x_k + K.DK @ y
-        half = 0.5 * self.dt * K.AK
-        self.x_k = np.linalg.solve(self.eye - half,
-                                   (self.eye + half) @ self.x_k + self.dt * (K.BK @ y))
-        return u
+        out = self.update(np.asarray(y, float), rho, rho_dot)
+        self.x_k = out.state
+        return out.u
 
-    def step(self, t: float, measurement: Measurement) -> Command:
+    def advance(self, t: float, measurement: Measurement) -> Advance:
+        m = measurement
         if isinstance(self.plant, QuasiLPVPlant):
-            q_err = measurement.q - measurement.q_ref
-            qd_err = measurement.qd - measurement.qd_ref
-            idx = list(self.plant.rho_states)            # position errors (checked at load)
-            u = self.output(-q_err, q_err[idx], qd_err[idx])
-            return Command(robot_torque(self.plant, measurement, u))
-        return Command(self.output(measurement.q, measurement.rho, measurement.rho_dot))
+            q_err = m.q - m.q_ref
+            y, rho, rho_dot = -q_err, q_err[self.rho_index], (m.qd - m.qd_ref)[self.rho_index]
+        else:
+            y, rho, rho_dot = m.q, m.rho, m.rho_dot
+        clamped = False
+        if self.region is not None:
+            rho, rho_dot, clamped = self.region.admit(rho, rho_dot)
+        out = self.update(y, rho, rho_dot)
+        u = robot_torque(self.plant, m, out.u) if isinstance(self.plant, QuasiLPVPlant) else out.u
+        return Advance(u, out.state, region_status(self.region, clamped))
 
 
 # ---------------------------------------------------------------------------- from an artifact
@@ -260,6 +372,8 @@ class StoredLPV:
     gamma_opt: float
     backoff: float
     dt: float
+    region: Region
+    torque_limit: np.ndarray | None
     basis_y: ExpressionBasis | None = None
     Y: np.ndarray | None = None
     input_scaling: np.ndarray | None = None
@@ -317,14 +431,26 @@ def _stored(artifact: Artifact, layout: Layout, output_feedback: bool) -> Stored
     """What ``lpv_sf`` and ``lpv_of`` artifacts share, checked against ``layout``."""
     layout.check(artifact.root)
     names = layout.strings(artifact, "problem/rho_names")
-    return StoredLPV(names, layout.array(artifact, "problem/rho"),
-                     layout.array(artifact, "problem/rate_bounds"),
-                     _plant(artifact, layout, names, output_feedback),
-                     _basis(artifact, layout, "basis", names),
+    grid = layout.array(artifact, "problem/rho")
+    rates = layout.array(artifact, "problem/rate_bounds")
+    outside = layout.attr(artifact, "problem/synthesis", "outside_region")
+    if outside not in OUTSIDE_REGION:
+        raise ArtifactError(f"/problem/synthesis attr outside_region is {outside!r}, expected "
+                            f"one of {', '.join(OUTSIDE_REGION)}")
+    if np.any(rates[:, 0] > rates[:, 1]):
+        raise ArtifactError("/problem/rate_bounds must be [lower, upper] with lower <= upper")
+    region = Region(names, grid.min(axis=0), grid.max(axis=0), rates[:, 0].copy(),
+                    rates[:, 1].copy(), outside == "clamp")
+    plant = _plant(artifact, layout, names, output_feedback)
+    if artifact.root.has("problem/torque_limit") and not isinstance(plant, QuasiLPVPlant):
+        raise ArtifactError("/problem/torque_limit needs a robot (/problem/quasi_lpv)")
+    limit = (stored_torque_limit(artifact, layout, plant.robot.n)
+             if isinstance(plant, QuasiLPVPlant) else None)
+    return StoredLPV(names, grid, rates, plant, _basis(artifact, layout, "basis", names),
                      layout.array(artifact, "solution/X"),
                      layout.array(artifact, "solution/state_scaling"),
                      *(layout.attr(artifact, "solution", k)
-                       for k in ("gamma", "gamma_opt", "backoff", "dt")))
+                       for k in ("gamma", "gamma_opt", "backoff", "dt")), region, limit)
 
 
 def stored_lpv_sf(artifact: Artifact) -> StoredLPV:
@@ -349,11 +475,13 @@ def stored_lpv_of(artifact: Artifact) -> StoredLPV:
 def lpv_sf_law(artifact: Artifact) -> LPVStateFeedbackLaw:
     """The law u = F(ρ) x of an ``lpv_sf`` artifact."""
     s = stored_lpv_sf(artifact)
-    return LPVStateFeedbackLaw(s.plant, s.basis, s.X, s.state_scaling, s.dt)
+    return LPVStateFeedbackLaw(s.plant, s.basis, s.X, s.state_scaling, s.dt, s.region,
+                               s.torque_limit)
 
 
 def lpv_of_law(artifact: Artifact) -> LPVOutputFeedbackLaw:
     """The controller (3.35) of an ``lpv_of`` artifact."""
     s = stored_lpv_of(artifact)
     return LPVOutputFeedbackLaw(s.plant, s.basis, s.basis_y, s.X, s.Y, s.state_scaling,
-                                s.input_scaling, s.output_scaling, s.gamma, s.hat, s.dt)
+                                s.input_scaling, s.output_scaling, s.gamma, s.hat, s.dt,
+                                s.region, s.torque_limit)

@@ -6,52 +6,74 @@ import numpy as np
 
 from runtime.artifact import Artifact
 from runtime.errors import ArtifactError
-from runtime.laws.base import Command, Measurement
+from runtime.laws.base import JOINT_FIELDS, Advance, GuardedLaw, Measurement
 from runtime.layout import Layout
 from runtime.layouts import LAYOUTS
+from runtime.laws.limits import stored_torque_limit
 from runtime.stored import robot_from_group
 
 
-class DiscreteLTI:
-    """x_K(k+1) = A x_K(k) + B y(k),  u(k) = C x_K(k) + D y(k), run every ``dt`` seconds."""
+class DiscreteLTI(GuardedLaw):
+    """x_K(k+1) = A x_K(k) + B y(k),  u(k) = C x_K(k) + D y(k), run every ``dt`` seconds.
+
+    As a law of its own (an explicit-plant artifact) it reads y from ``Measurement.q`` and
+    returns u; inside :class:`ComputedTorqueLaw` only :meth:`output` is used.
+    """
+
+    stateful = True
 
     def __init__(self, A, B, C, D, dt: float):
         self.A, self.B, self.C, self.D = (np.asarray(m, float) for m in (A, B, C, D))
         self.dt = float(dt)
-        self.state = np.zeros(self.A.shape[0])
+        self.inputs = (("q", self.B.shape[1]),)
+        self.state = self.initial_state()
 
-    def reset(self) -> None:
-        self.state = np.zeros(self.A.shape[0])
+    def initial_state(self) -> np.ndarray:
+        return np.zeros(self.A.shape[0])
 
-    def step(self, t: float, y) -> np.ndarray:
-        y = np.asarray(y, float)
-        u = self.C @ self.state + self.D @ y
-        self.state = self.A @ self.state + self.B @ y
-        return u
+    def commit(self, state: np.ndarray) -> None:
+        self.state = state
+
+    def output(self, state: np.ndarray, y: np.ndarray) -> Advance:
+        """u = C x_K + D y and the next x_K = A x_K + B y (nothing is changed)."""
+        return Advance(self.C @ state + self.D @ y, self.A @ state + self.B @ y)
+
+    def advance(self, t: float, m: Measurement) -> Advance:
+        return self.output(self.state, m.q)
 
 
-class ComputedTorqueLaw:
+class ComputedTorqueLaw(GuardedLaw):
     """Computed torque (2.3)–(2.4) on the nominal model with the outer-loop controller K.
 
     With e = q^d − q, the outer loop reads y = s_y e and returns u = K y, and the law applies
     τ = M̂(q) (q̈^d + K_p e + K_d ė − u) + b̂(q, q̇), so that the nominal error dynamics are
-    ë + K_d ė + K_p e = u, the plant (2.7)–(2.9) K was designed on.
+    ë + K_d ė + K_p e = u, the plant (2.7)–(2.9) K was designed on.  The state is the outer
+    loop's x_K; ``torque_limit`` (N m per joint, or None) clips τ.
     """
 
-    def __init__(self, nominal_robot, Kp, Kd, output_scale: float, outer: DiscreteLTI):
+    stateful = True
+
+    def __init__(self, nominal_robot, Kp, Kd, output_scale: float, outer: DiscreteLTI,
+                 torque_limit=None):
         self.robot, self.outer = nominal_robot, outer
         self.Kp, self.Kd = np.asarray(Kp, float), np.asarray(Kd, float)
         self.output_scale = float(output_scale)
         self.dt = outer.dt
+        self.inputs = tuple((name, nominal_robot.n) for name in JOINT_FIELDS)
+        self.torque_limit = torque_limit
 
-    def reset(self) -> None:
-        self.outer.reset()
+    def initial_state(self) -> np.ndarray:
+        return self.outer.initial_state()
 
-    def step(self, t: float, m: Measurement) -> Command:
+    def commit(self, state: np.ndarray) -> None:
+        self.outer.commit(state)
+
+    def advance(self, t: float, m: Measurement) -> Advance:
         e, e_dot = m.q_ref - m.q, m.qd_ref - m.qd
-        u = self.outer.step(t, self.output_scale * e)
-        accel = m.qdd_ref + self.Kp @ e + self.Kd @ e_dot - u
-        return Command(self.robot.mass_matrix(m.q) @ accel + self.robot.bias_torque(m.q, m.qd))
+        outer = self.outer.output(self.outer.state, self.output_scale * e)
+        accel = m.qdd_ref + self.Kp @ e + self.Kd @ e_dot - outer.u
+        return Advance(self.robot.mass_matrix(m.q) @ accel + self.robot.bias_torque(m.q, m.qd),
+                       outer.state)
 
 
 def discrete_controller(artifact: Artifact, layout: Layout) -> DiscreteLTI:
@@ -66,6 +88,8 @@ def stored_law(artifact: Artifact, layout: Layout):
     layout.check(artifact.root)
     outer = discrete_controller(artifact, layout)
     if not artifact.root.has("problem/computed_torque"):
+        if artifact.root.has("problem/torque_limit"):
+            raise ArtifactError("/problem/torque_limit needs a robot (/problem/computed_torque)")
         return outer
     robot = robot_from_group(artifact.root.get("problem/robot"))
     n = robot.n
@@ -75,7 +99,7 @@ def stored_law(artifact: Artifact, layout: Layout):
     return ComputedTorqueLaw(robot, layout.array(artifact, "problem/computed_torque/Kp"),
                              layout.array(artifact, "problem/computed_torque/Kd"),
                              layout.attr(artifact, "problem/computed_torque", "output_scale"),
-                             outer)
+                             outer, stored_torque_limit(artifact, layout, n))
 
 
 def hinf_law(artifact: Artifact):

@@ -36,7 +36,7 @@ import numpy as np
 from runtime.artifact import Artifact
 from runtime.laws.adaptive import (check_region, clip_to_ball, initial_estimate, projection,
                                    stored_region)
-from runtime.laws.base import Command, Measurement
+from runtime.laws.base import JOINT_FIELDS, Advance, GuardedLaw, Measurement
 from runtime.laws.game import (ErrorTransform, positive_definite, positive_period, refused_values,
                                stored_design)
 from runtime.layouts import LAYOUTS
@@ -145,7 +145,7 @@ class NeuralEvaluation:
     theta_rate: np.ndarray
 
 
-class NeuralHinfLaw:
+class NeuralHinfLaw(GuardedLaw):
     """Adaptive neural-network nonlinear H∞ control, Eq. (4.10), as a Controller.
 
     Parameters
@@ -168,6 +168,8 @@ class NeuralHinfLaw:
         c ≥ 0 in k(x_e) = c ‖x̃‖ (Eq. 4.12, c = 2); 0 removes the variable-structure term.
     theta0 : array_like, shape (n p,), optional
         Θ(0) (zero, as in Sect. 4.4.3, if omitted).
+    torque_limit : array_like, shape (n,), optional
+        |τ_i| ≤ limit_i (N m), applied to the torque; Θ adapts on the unclipped law.
 
     Attributes
     ----------
@@ -175,8 +177,11 @@ class NeuralHinfLaw:
         Current output weights Θ = [θ_1; …; θ_n].
     """
 
+    stateful = True
+
     def __init__(self, nominal: PlanarArm, T0, R, Z, M_theta, delta, dt: float, *,
-                 layers: HiddenLayers | None = None, vsc_gain: float = 2.0, theta0=None):
+                 layers: HiddenLayers | None = None, vsc_gain: float = 2.0, theta0=None,
+                 torque_limit=None):
         n = nominal.n
         self.nominal = nominal
         self.dt = positive_period(dt)
@@ -193,11 +198,16 @@ class NeuralHinfLaw:
             raise ValueError(f"vsc_gain must be finite and >= 0 (Eq. 4.12), got {vsc_gain!r}")
         self.theta0 = initial_estimate("theta0", theta0, size, self.M_theta + self.delta)
         self.feedback = self.transform.T12_inv @ np.linalg.inv(R)                # T12⁻¹R⁻¹
-        self.theta = self.theta0.copy()
+        self.theta = self.initial_state()
+        self.inputs = tuple((name, n) for name in JOINT_FIELDS)
+        self.torque_limit = torque_limit
 
-    def reset(self) -> None:
-        """Return Θ to Θ(0)."""
-        self.theta = self.theta0.copy()
+    def initial_state(self) -> np.ndarray:
+        """Θ(0)."""
+        return self.theta0.copy()
+
+    def commit(self, state: np.ndarray) -> None:
+        self.theta = state
 
     def evaluate(self, measurement: Measurement, theta: np.ndarray) -> NeuralEvaluation:
         """Torque and Θ̇ of Eq. (4.10) for given output weights (no state is changed)."""
@@ -216,12 +226,11 @@ class NeuralHinfLaw:
         return NeuralEvaluation(torque=torque,
                                 theta_rate=projection(theta, phi, self.M_theta, self.delta))
 
-    def step(self, t: float, measurement: Measurement) -> Command:
-        """Torque for this sample, then Θ advanced by one Euler step and kept in the region."""
+    def advance(self, t: float, measurement: Measurement) -> Advance:
+        """Torque for this sample and Θ advanced by one Euler step, kept in the region."""
         out = self.evaluate(measurement, self.theta)
-        self.theta = clip_to_ball(self.theta + self.dt * out.theta_rate,
-                                  self.M_theta + self.delta)
-        return Command(out.torque)
+        return Advance(out.torque, clip_to_ball(self.theta + self.dt * out.theta_rate,
+                                                self.M_theta + self.delta))
 
 
 def neural_hinf_law(artifact: Artifact) -> NeuralHinfLaw:
@@ -234,5 +243,5 @@ def neural_hinf_law(artifact: Artifact) -> NeuralHinfLaw:
     Z, M_theta, delta, theta0 = stored_region(artifact, layout, "Z")
     with refused_values("/problem/adaptation"):
         return NeuralHinfLaw(design.robot, design.T0, design.R, Z, M_theta, delta, design.dt,
-                             layers=layers, theta0=theta0,
+                             layers=layers, theta0=theta0, torque_limit=design.torque_limit,
                              vsc_gain=layout.attr(artifact, "problem/network", "vsc_gain"))

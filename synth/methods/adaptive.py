@@ -25,6 +25,7 @@ from synth.errors import SynthesisError
 from synth.problems.game_design import (GameProblem, GameSolution, certify_hinf, load_hinf,
                                         numerically_sound, read_header, read_hinf_weights,
                                         read_symmetric, solve_hinf, store_hinf, summary_hinf)
+from synth.limits_spec import read_torque_limit
 from synth.scenario_spec import read_controller_period, read_simulation
 from synth.spec import Section, Spec
 from synth.verify import Certificate
@@ -93,9 +94,11 @@ def _read(spec: Spec, gain: str, read_network) -> AdaptiveProblem:
     size = robot.parameter_vector().size if network is None else network.biases.size
     adaptation = _read_adaptation(root.section("adaptation"), gain, size)
     simulation = read_simulation(root, robot)
+    limit = read_torque_limit(root, robot.n)
     dt = read_controller_period(root, simulation)
     root.finish()
-    return AdaptiveProblem(GameProblem(robot, weights, dt, simulation), adaptation, network)
+    return AdaptiveProblem(GameProblem(robot, weights, dt, simulation, limit), adaptation,
+                           network)
 
 
 def read_adaptive_hinf(spec: Spec) -> AdaptiveProblem:

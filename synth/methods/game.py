@@ -28,6 +28,7 @@ from synth.problems.game_design import (GameProblem, GameSolution, certify_hinf,
                                         load_design, load_hinf, numerically_sound,
                                         read_header, read_hinf_weights, read_symmetric,
                                         solve_hinf, store_design, summary_hinf)
+from synth.limits_spec import read_torque_limit
 from synth.scenario_spec import read_controller_period, read_simulation
 from synth.solvers.game import mixed_h2hinf_design, mixed_r_from_gamma
 from synth.spec import Section, Spec
@@ -76,9 +77,10 @@ def _read(spec: Spec, read_weights) -> GameProblem:
     robot = read_header(root)
     weights = read_weights(root.section("game"), robot.n)
     simulation = read_simulation(root, robot)
+    limit = read_torque_limit(root, robot.n)
     dt = read_controller_period(root, simulation)
     root.finish()
-    return GameProblem(robot, weights, dt, simulation)
+    return GameProblem(robot, weights, dt, simulation, limit)
 
 
 def read_game_hinf(spec: Spec) -> GameProblem:

@@ -25,7 +25,7 @@ import numpy as np
 
 from runtime.artifact import Artifact, Group
 from runtime.errors import ExpressionError
-from runtime.laws.lpv import StoredLPV, stored_lpv_of, stored_lpv_sf
+from runtime.laws.lpv import OUTSIDE_REGION, StoredLPV, stored_lpv_of, stored_lpv_sf
 from runtime.layouts import LAYOUTS, LPV_STACKS
 from runtime.lpv_formulas import state_feedback_form
 from runtime.lpv_plant import ExpressionBasis, ExpressionPlant, QuasiLPVPlant
@@ -34,6 +34,7 @@ from synth.lpv import (LPVCertificate, LPVOutputFeedback, LPVProblem, LPVStateFe
                        SolveStats, rate_vertices, refined_grid)
 from synth.problems.quasi_lpv import quasi_lpv_problem
 from synth.robot_spec import read_robot
+from synth.limits_spec import read_torque_limit, store_torque_limit
 from synth.scenario_spec import SimulationPlan, read_controller_period, read_simulation
 from synth.solvers.lmi_core import SOLVERS
 from synth.solvers.lpv_of import RECONSTRUCTION_SLACK, lpv_output_feedback
@@ -70,6 +71,10 @@ class SynthesisOptions:
     solver : str
         "auto" (structured interior-point method, Clarabel if it does not converge) or
         "clarabel" (``synth.solvers.lmi_core.SOLVERS``).
+    outside_region : str
+        What the runtime law does with ρ outside the grid's range or ρ̇ outside the rate
+        bounds: "refuse" the sample (default) or "clamp" ρ, ρ̇ onto that box
+        (``runtime.laws.lpv.Region``).
     """
 
     backoff: float
@@ -78,6 +83,7 @@ class SynthesisOptions:
     reconstruction_slack: float
     check_factor: int
     solver: str
+    outside_region: str
 
 
 @dataclass(frozen=True)
@@ -94,6 +100,7 @@ class LPVDesignProblem:
     options: SynthesisOptions
     dt: float
     simulation: SimulationPlan | None
+    torque_limit: np.ndarray | None = None      # N m per joint (robot form only)
 
 
 @dataclass(frozen=True)
@@ -234,7 +241,8 @@ def _read_options(root: Section, output_feedback: bool) -> SynthesisOptions:
         reconstruction_slack=s.number("reconstruction_slack", RECONSTRUCTION_SLACK, min=0.0,
                                       max=0.5) if output_feedback else 0.0,
         check_factor=s.integer("check_factor", 2, min=2, max=8),
-        solver=s.string("solver", "auto", choices=SOLVERS))
+        solver=s.string("solver", "auto", choices=SOLVERS),
+        outside_region=s.string("outside_region", "refuse", choices=OUTSIDE_REGION))
     s.finish()
     return options
 
@@ -257,6 +265,7 @@ def _read(spec: Spec, kind: str, output_feedback: bool) -> LPVDesignProblem:
     simulation, dt = None, 1e-3
     if from_robot:
         robot = read_robot(root)
+        limit = read_torque_limit(root, robot.n)
         ql = root.section("quasi_lpv")
         reference = ql.vector("reference", robot.n, degrees=True, unit="deg")
         velocity = ql.vector("velocity", robot.n, degrees=True, unit="deg/s")
@@ -272,6 +281,7 @@ def _read(spec: Spec, kind: str, output_feedback: bool) -> LPVDesignProblem:
         model = read_explicit_plant(root.section("plant"), LPV_STACKS[kind], names)
         plant = model if of else (lambda pts: state_feedback_form(model(pts)))
         lpv = LPVProblem(names, grid, rates, plant, basis, basis_y)
+        limit = read_torque_limit(root, None)
         ctrl = root.section("controller", optional=True)
         dt = ctrl.number("dt", 1e-3, min=0.0, strict_min=True, max=1.0, unit="s")
         ctrl.finish()
@@ -284,7 +294,7 @@ def _read(spec: Spec, kind: str, output_feedback: bool) -> LPVDesignProblem:
         rate_vertices(rates, active)
     except ValueError as exc:
         raise root.error(str(exc), "scheduling") from None
-    return LPVDesignProblem(kind, lpv, model, options, dt, simulation)
+    return LPVDesignProblem(kind, lpv, model, options, dt, simulation, limit)
 
 
 def read_lpv_sf(spec: Spec) -> LPVDesignProblem:
@@ -403,7 +413,9 @@ def _store(problem: LPVDesignProblem, solution, root: Group) -> Group:
     prob.items["synthesis"] = Group({"backoff": o.backoff, "margin": o.margin,
                                      "constant_hat": o.constant_hat,
                                      "reconstruction_slack": o.reconstruction_slack,
-                                     "check_factor": o.check_factor, "solver": o.solver})
+                                     "check_factor": o.check_factor, "solver": o.solver,
+                                     "outside_region": o.outside_region})
+    store_torque_limit(problem.torque_limit, root)
     if isinstance(model, QuasiLPVPlant):
         prob.items["robot"] = robot_to_group(model.robot)
         prob.items["quasi_lpv"] = Group({}, {"rho_states": np.array(model.rho_states),
@@ -444,9 +456,10 @@ def store_lpv_of(problem: LPVDesignProblem, solution: LPVOutputFeedback, root: G
 def _problem(artifact: Artifact, kind: str, s: StoredLPV, plant) -> LPVDesignProblem:
     """The design problem of a stored LPV artifact whose LMIs see ``plant``."""
     options = SynthesisOptions(*(LAYOUTS[kind].attr(artifact, "problem/synthesis", k) for k in (
-        "backoff", "margin", "constant_hat", "reconstruction_slack", "check_factor", "solver")))
+        "backoff", "margin", "constant_hat", "reconstruction_slack", "check_factor", "solver",
+        "outside_region")))
     lpv = LPVProblem(s.names, s.grid, s.rate_bounds, plant, s.basis, s.basis_y)
-    return LPVDesignProblem(kind, lpv, s.plant, options, s.dt, None)
+    return LPVDesignProblem(kind, lpv, s.plant, options, s.dt, None, s.torque_limit)
 
 
 #: The solver record of a solution read back from an artifact (nothing was solved).

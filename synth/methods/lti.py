@@ -19,6 +19,8 @@ from synth.plant import Plant
 from synth.problems.augmented import (FirstOrderWeight, computed_torque_plant, nominal_error_plant,
                                       performance_weight, uncertainty_weight)
 from synth.robot_spec import read_robot
+from runtime.laws.limits import stored_torque_limit
+from synth.limits_spec import read_torque_limit, store_torque_limit
 from synth.scenario_spec import SimulationPlan, read_controller_period, read_simulation
 from synth.solvers.riccati import h2_gamma_limit, h2syn, hinfsyn
 from synth.spec import Section, Spec
@@ -56,6 +58,7 @@ class LTIProblem:
     dt: float
     loop: ComputedTorqueLoop | None
     simulation: SimulationPlan | None
+    torque_limit: np.ndarray | None = None      # N m per joint (computed-torque loop only)
 
 
 @dataclass(frozen=True)
@@ -90,9 +93,10 @@ def _read(spec: Spec, read_gamma_range) -> LTIProblem:
     else:
         plant = read_explicit_plant(root.section("plant"))
     gamma_range = read_gamma_range(root)
+    limit = read_torque_limit(root, None if loop is None else loop.robot.n)
     dt = read_controller_period(root, simulation)
     root.finish()
-    return LTIProblem(kind, plant, gamma_range, dt, loop, simulation)
+    return LTIProblem(kind, plant, gamma_range, dt, loop, simulation, limit)
 
 
 def _read_gamma_range(root: Section) -> tuple[float, float, float]:
@@ -225,6 +229,7 @@ def store_h2(problem: LTIProblem, solution: LTISolution, root: Group) -> None:
             {"output_scale": loop.output_scale, "weight_layout": "a, c, d of W(s) = d + c/(s - a)"},
             {"Kp": loop.Kp, "Kd": loop.Kd, **{k: np.array(v) for k, v in weights.items()}})
         root.group("problem").items["robot"] = robot_to_group(loop.robot)
+    store_torque_limit(problem.torque_limit, root)
     sol = root.group("solution")
     sol.attrs["gamma"] = solution.gamma
     sol.items["K"] = _ss_group(solution.K, {})
@@ -254,7 +259,8 @@ def _load(artifact: Artifact, layout: Layout, gamma_range, gamma_bound):
     K = StateSpace(*(layout.array(artifact, f"solution/K/{m}") for m in "ABCD"))
     Kd = StateSpace(*(layout.array(artifact, f"solution/Kd/{m}") for m in "ABCD"))
     problem = LTIProblem(layout.kind, plant, gamma_range, layout.attr(artifact, "solution/Kd", "dt"),
-                         loop, None)
+                         loop, None, None if loop is None else
+                         stored_torque_limit(artifact, layout, loop.robot.n))
     return problem, LTISolution(K, Kd, layout.attr(artifact, "solution", "gamma"), gamma_bound, ())
 
 

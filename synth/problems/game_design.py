@@ -20,6 +20,8 @@ from runtime.artifact import Artifact, Group
 from runtime.layout import Layout
 from runtime.robots import PlanarArm
 from runtime.stored import robot_from_group, robot_to_group
+from runtime.laws.limits import stored_torque_limit
+from synth.limits_spec import store_torque_limit
 from synth.errors import SynthesisError
 from synth.robot_spec import read_robot
 from synth.scenario_spec import SimulationPlan
@@ -73,6 +75,7 @@ class GameProblem:
     weights: object
     dt: float
     simulation: SimulationPlan | None
+    torque_limit: np.ndarray | None = None      # N m per joint (``controller.torque_limit``)
 
 
 @dataclass(frozen=True)
@@ -214,6 +217,7 @@ def store_design(problem: GameProblem, solution: GameSolution, root: Group, weig
     """/problem/robot, /problem/weights (``weights``) and /solution (T0, R and ``gains``)."""
     root.group("problem").items["robot"] = robot_to_group(problem.robot)
     root.group("problem").items["weights"] = weights
+    store_torque_limit(problem.torque_limit, root)
     root.items["solution"] = Group(
         {"gamma": solution.gamma, "gamma_source": solution.gamma_source, "dt": problem.dt},
         {"T0": solution.T0, "R": solution.R, **gains})
@@ -240,7 +244,8 @@ def load_design(artifact: Artifact, layout: Layout, weights, K: str,
                             layout.array(artifact, "solution/R"),
                             layout.array(artifact, f"solution/{K}"),
                             None if K2 is None else layout.array(artifact, f"solution/{K2}"))
-    return GameProblem(robot, weights, layout.attr(artifact, "solution", "dt"), None), solution
+    return GameProblem(robot, weights, layout.attr(artifact, "solution", "dt"), None,
+                       stored_torque_limit(artifact, layout, robot.n)), solution
 
 
 def load_hinf(artifact: Artifact, layout: Layout) -> tuple[GameProblem, GameSolution]:

@@ -161,9 +161,10 @@ def test_runtime_laws_from_artifacts_equal_the_stage_1_laws(tmp_path):
     for data, direct in pairs:
         controller = runtime.load(built(data, tmp_path))
         assert type(controller) is type(direct) and controller.dt == direct.dt
-        for _ in range(5):          # stateful: the estimates must evolve identically as well
+        for k in range(5):          # stateful: the estimates must evolve identically as well
             m = Measurement(*rng.uniform(-1.0, 1.0, (5, 3)))
-            np.testing.assert_array_equal(controller.step(0.0, m).u, direct.step(0.0, m).u)
+            np.testing.assert_array_equal(controller.step(k * 1e-3, m).u,
+                                          direct.step(k * 1e-3, m).u)
 
 
 
