@@ -19,6 +19,7 @@ from typing import Callable
 
 import numpy as np
 
+from runtime.errors import MeasurementError
 from runtime.events import ActuatorFault, BrakeCommand, Event
 from runtime.indexes import INDEXES
 from runtime.laws.base import Controller, Measurement
@@ -200,6 +201,9 @@ def run(controller: Controller, robot, scenario: Scenario) -> Result:
     between; the disturbance is added to the applied torque at every RK4 stage.  Events are
     taken at the integration samples: a fault or a brake acts from the sample it falls on,
     and a brake that engages on a moving joint stops it impulsively (``engage_brakes``).
+    A sample the controller refuses (``MeasurementError``: the state overflowed its
+    arithmetic, or an LPV law left its certified region) ends the run with a
+    FloatingPointError, as a non-finite torque does.
     """
     ratio = controller.dt / scenario.dt
     hold = int(round(ratio))
@@ -243,9 +247,13 @@ def run(controller: Controller, robot, scenario: Scenario) -> Result:
         config, mode = plant.known(time)
         if k % hold == 0:
             noise = rng.normal(0.0, scenario.noise_std, 2 * n) if scenario.noise_std > 0 else np.zeros(2 * n)
-            out = controller.step(time, Measurement(q + noise[:n], qd + noise[n:], *ref,
-                                                    configuration=config, locked=plant.held,
-                                                    mode=None if mode < 0 else mode))
+            try:
+                out = controller.step(time, Measurement(q + noise[:n], qd + noise[n:], *ref,
+                                                        configuration=config, locked=plant.held,
+                                                        mode=None if mode < 0 else mode))
+            except MeasurementError as exc:   # the run cannot go on: as a non-finite torque
+                raise FloatingPointError(f"the controller refused the sample at t = {time:.4f} s: "
+                                         f"{exc}") from None
             command = np.asarray(out.u, float)
             if command.shape != (n,) or not np.all(np.isfinite(command)):
                 raise FloatingPointError(f"controller returned a non-finite or mis-shaped torque at t = {time:.4f} s")
