@@ -12,7 +12,9 @@ A law never returns a non-finite command.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+from operator import attrgetter
 from typing import Mapping, Protocol
 
 import numpy as np
@@ -74,12 +76,15 @@ class Controller(Protocol):
 
 #: The joint-state fields of a :class:`Measurement` a robot law reads, each of shape (n,).
 JOINT_FIELDS = ("q", "qd", "q_ref", "qd_ref", "qdd_ref")
+FLOAT64 = np.dtype(np.float64)
+_ALL = np.logical_and.reduce
+_FINITE = np.isfinite
 
 
 def checked_vector(name: str, value, size: int) -> np.ndarray:
     """``value`` as a float64 array of shape (size,); MeasurementError naming ``name`` if it is
     missing, not real numbers or of another shape (finiteness is checked by the caller)."""
-    if type(value) is np.ndarray and value.dtype == np.float64:
+    if type(value) is np.ndarray and value.dtype is FLOAT64:
         array = value
     else:
         if value is None:
@@ -99,10 +104,9 @@ def checked_vector(name: str, value, size: int) -> np.ndarray:
 
 
 def refuse_non_finite(names: tuple[str, ...], arrays: tuple[np.ndarray, ...], what: str) -> None:
-    """MeasurementError naming the first entry of ``arrays`` that is NaN or inf (one vectorized
-    test; the loop only runs to name the culprit)."""
-    if np.isfinite(np.concatenate(arrays)).all():
-        return
+    """MeasurementError naming the first entry of ``arrays`` that is NaN or inf.  Callers on
+    the hot path first test all entries at once and call this only when that fails; the loop
+    runs over the arrays only to name the culprit."""
     for name, array in zip(names, arrays):
         bad = np.flatnonzero(~np.isfinite(array))
         if bad.size:
@@ -116,7 +120,7 @@ def checked_time(t, stateful: bool, previous: float | None) -> float:
         if isinstance(t, (bool, np.bool_)) or not isinstance(t, (int, float, np.integer, np.floating)):
             raise MeasurementError(f"t is {type(t).__name__}, expected a real number of seconds")
         t = float(t)
-    if not np.isfinite(t):
+    if not math.isfinite(t):
         raise MeasurementError(f"t is {t!r}, not finite")
     if not stateful:
         return t
@@ -161,10 +165,22 @@ class GuardedLaw:
     (it reads only the sample).  Fields the law does not read are not checked.
     """
 
-    inputs: tuple[tuple[str, int], ...] = ()
     stateful: bool = False
     torque_limit: np.ndarray | None = None
     _previous_t: float | None = None
+
+    @property
+    def inputs(self) -> tuple[tuple[str, int], ...]:
+        """(field name, length) of every Measurement field the law reads."""
+        return self._inputs
+
+    @inputs.setter
+    def inputs(self, inputs) -> None:
+        self._inputs = tuple((str(name), int(size)) for name, size in inputs)
+        self._names = tuple(name for name, _ in self._inputs)
+        self._fields = attrgetter(*self._names) if len(self._names) > 1 else \
+            (lambda m, get=attrgetter(self._names[0]): (get(m),))
+        self._shapes = tuple((size,) for _, size in self._inputs)
 
     def advance(self, t: float, m: Measurement) -> Advance:
         """The law's output and next state for one checked sample; must not change ``self``."""
@@ -188,15 +204,19 @@ class GuardedLaw:
         if not isinstance(measurement, Measurement):
             raise MeasurementError(f"measurement is {type(measurement).__name__}, expected a "
                                    f"runtime.laws.base.Measurement")
-        names = tuple(name for name, _ in self.inputs)
-        given = tuple(getattr(measurement, name) for name in names)
-        arrays = tuple(checked_vector(name, value, size)
-                       for (name, size), value in zip(self.inputs, given))
-        refuse_non_finite(names, arrays, "")
-        if all(a is v for a, v in zip(arrays, given)):
-            return measurement
+        given = self._fields(measurement)
+        for value, shape in zip(given, self._shapes):
+            if type(value) is not np.ndarray or value.dtype is not FLOAT64 or value.shape != shape:
+                return self.checked(self._converted(measurement, given))
+        if not _ALL(_FINITE(np.concatenate(given))):
+            refuse_non_finite(self._names, given, "")
+        return measurement
+
+    def _converted(self, measurement: Measurement, given) -> Measurement:
+        """``measurement`` with the fields the law reads as float64 arrays of their shapes."""
         fields = {name: getattr(measurement, name) for name in Measurement.__dataclass_fields__}
-        fields.update(zip(names, arrays))
+        fields.update((name, checked_vector(name, value, size))
+                      for (name, size), value in zip(self._inputs, given))
         return Measurement(**fields)
 
     def step(self, t: float, measurement: Measurement) -> Command:
@@ -204,13 +224,16 @@ class GuardedLaw:
         t = checked_time(t, self.stateful, self._previous_t)
         m = self.checked(measurement)
         try:
-            with np.errstate(all="ignore"):
-                out = self.advance(t, m)
-        except (ArithmeticError, np.linalg.LinAlgError, ExpressionError) as exc:
+            out = self.advance(t, m)
+        except (ArithmeticError, np.linalg.LinAlgError, ExpressionError, RuntimeWarning) as exc:
+            # FloatingPointError under np.seterr(all="raise"), RuntimeWarning under warnings
+            # as errors; by default numpy only warns of the overflow and the check below
+            # refuses.  (No np.errstate here: it slows every ufunc of the law by about 10 %.)
             raise MeasurementError(f"the law's arithmetic failed on this sample: {exc}") from None
-        produced = (out.u,) if out.state is None else (out.u, out.state)
-        refuse_non_finite(("u", "state")[:len(produced)], produced,
-                          "the law's arithmetic gave a non-finite result from a finite sample: ")
+        if not (_ALL(_FINITE(out.u)) and (out.state is None or _ALL(_FINITE(out.state)))):
+            produced = (out.u,) if out.state is None else (out.u, out.state)
+            refuse_non_finite(("u", "state"), produced, "the law's arithmetic gave a non-finite "
+                              "result from a finite sample: ")
         command = limited(out.u, self.torque_limit, out.status)
         if self.stateful:
             self.commit(out.state)

@@ -96,12 +96,12 @@ class Region:
         """(ρ, ρ̇, clamped): the values the law is evaluated at.  ``rate_known`` masks the
         entries of ρ̇ that are measured (all if None).  MeasurementError naming the parameter
         and the box if a value lies outside and the region does not clamp."""
-        inside = (rho >= self.lower) & (rho <= self.upper)
+        inside = np.less_equal(self.lower, rho) & np.less_equal(rho, self.upper)
         rate_inside = True if rho_dot is None else (
-            (rho_dot >= self.rate_lower) & (rho_dot <= self.rate_upper))
+            np.less_equal(self.rate_lower, rho_dot) & np.less_equal(rho_dot, self.rate_upper))
         if rate_known is not None and rho_dot is not None:
             rate_inside = rate_inside | ~rate_known
-        if np.all(inside) and np.all(rate_inside):
+        if np.logical_and.reduce(inside) and np.logical_and.reduce(rate_inside, axis=None):
             return rho, rho_dot, False
         if not self.clamp:
             if not np.all(inside):
