@@ -9,6 +9,14 @@ best window of each (the machine is shared).
 
 Usage:  OPENBLAS_NUM_THREADS=1 python benchmarks/bench_law_step.py [NAME ...]
         [--steps N] [--repeats R]
+
+Measured on the shared 2-core machine (loaded by other jobs; it ran numpy calls several times
+slower than an idle one, and the figures move by ±20 us between runs): the checks cost about
+12 us in isolation (the field checks 5.6, the command and state check 3.7, the Command 1.3,
+the time 0.3); per step, bare against checked, ch2_hinf 72-82 against 101-137 us, ch3_game_hinf
+131-208 against 144-248, ch4_neural 147-168 against 190-196, ch3_lpv_of 568-673 against
+636-704.  An ``np.errstate`` around the law's arithmetic cost another ~10 % of every law (it
+slows each ufunc) and was dropped.
 """
 
 from __future__ import annotations
