@@ -40,6 +40,7 @@ def sample_tree(verified: bool = True) -> Group:
     deep.items["basis"] = ["1", "sin(q2)", "cos(q2)"]
     deep.items["scalar"] = 3.5
     deep.items["label"] = "ünïcode"
+    root.items["certificate"] = Group({"passed": verified})
     return root
 
 
