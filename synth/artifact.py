@@ -10,7 +10,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from runtime.artifact import FORMAT, FORMAT_VERSION, HASH_ATTR, Group, content_hash, normalize
+from runtime.artifact import (FORMAT, FORMAT_VERSION, HASH_ATTR, SIGNATURE_ATTR, Group, content_hash,
+                              normalize, signature)
 from synth import __version__
 
 
@@ -21,18 +22,27 @@ def new_root(kind: str, name: str, spec_sha256: str, verified: bool) -> Group:
                         "verified": bool(verified)})
 
 
-def write_artifact(path: str | Path, root: Group) -> str:
-    """Hash ``root``, write it to a temporary file beside ``path`` and rename it into place.
+def write_artifact(path: str | Path, root: Group, sign_key: bytes | None = None) -> str:
+    """Hash ``root`` (and with ``sign_key`` sign it), write it to a temporary file beside
+    ``path`` and rename it into place.
 
     A crash or an error never leaves a partial file under the final name.  Returns the
     content hash.
     """
     path = Path(path)
     root.attrs[HASH_ATTR] = content_hash(root)
+    sign(root, sign_key)
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w", track_order=False) as handle:
             _write_group(handle, root)
     return root.attrs[HASH_ATTR]
+
+
+def sign(root: Group, key: bytes | None) -> None:
+    """Set (``key`` given) or drop (None) the root's HMAC-SHA256 over its content hash."""
+    root.attrs.pop(SIGNATURE_ATTR, None)
+    if key is not None:
+        root.attrs[SIGNATURE_ATTR] = signature(key, root.attrs[HASH_ATTR])
 
 
 @contextmanager

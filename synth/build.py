@@ -6,11 +6,12 @@ from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
 
-from runtime import controller_from_artifact
+from runtime import controller_from_artifact, load
 from runtime.artifact import Artifact, Group
 from runtime.sim import run
 from runtime.stored import result_to_items, robot_to_group, scenario_to_group
 from synth.artifact import new_root, write_artifact
+from runtime.errors import ArtifactError
 from synth.errors import SpecError, SynthesisError
 from synth.kinds import KINDS
 from synth.spec import Spec, load_spec
@@ -46,8 +47,10 @@ def artifact_path(spec: Spec, out_dir: Path) -> Path:
     return out_dir / f"{name}.h5"
 
 
-def build(spec_path: str | Path, out_dir: str | Path) -> BuildReport:
-    """Build one spec into ``out_dir/<name>.h5``; raises SpecError or SynthesisError."""
+def build(spec_path: str | Path, out_dir: str | Path, sign_key: bytes | None = None) -> BuildReport:
+    """Build one spec into ``out_dir/<name>.h5`` (signed with ``sign_key`` if given) and load
+    it back with the runtime; raises SpecError, SynthesisError or ArtifactError (the runtime
+    refuses the artifact, which is then removed)."""
     spec = load_spec(spec_path)
     kind = kind_of(spec)
     path = artifact_path(spec, Path(out_dir))
@@ -64,7 +67,12 @@ def build(spec_path: str | Path, out_dir: str | Path) -> BuildReport:
     if plan is not None and cert.passed:
         extra = None if kind.indexes is None else partial(kind.indexes, problem, solution)
         indexes = simulate_into(root, plan, str(path), extra)
-    write_artifact(path, root)
+    write_artifact(path, root, sign_key)
+    try:
+        load(path, allow_unverified=not cert.passed, key=sign_key)
+    except ArtifactError as exc:
+        path.unlink()
+        raise ArtifactError(f"{spec_path}: the runtime refuses the artifact built from it: {exc}") from None
     return BuildReport(str(spec_path), str(path), kind.name, kind.describe(problem, solution, cert),
                        cert.passed, cert.failed_checks, indexes)
 

@@ -48,10 +48,14 @@ def _parser() -> argparse.ArgumentParser:
                    help="parallel builds in local processes (default 1: one after the other)")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="build on the Dask distributed cluster at ADDRESS (tcp://host:8786)")
+    p.add_argument("--sign-key-file", metavar="FILE", type=_key,
+                   help="sign each artifact with HMAC-SHA256 under the bytes of FILE")
     p.set_defaults(run=_build)
 
     p = sub.add_parser("verify", help="recompute certificates from artifacts alone")
     p.add_argument("artifacts", nargs="+", metavar="ARTIFACT")
+    p.add_argument("--key-file", metavar="FILE", type=_key,
+                   help="refuse artifacts not signed under the bytes of FILE")
     p.set_defaults(run=_verify)
 
     p = sub.add_parser("show", help="print an artifact's summary")
@@ -86,6 +90,17 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _key(text: str) -> bytes:
+    """The signing key: every byte of the file ``text`` names."""
+    try:
+        key = Path(text).read_bytes()
+    except OSError as exc:
+        raise argparse.ArgumentTypeError(f"cannot read key file {text}: {exc.strerror}") from None
+    if not key:
+        raise argparse.ArgumentTypeError(f"key file {text} is empty")
+    return key
+
+
 def _build(args) -> int:
     """Build every spec through the campaign runner; the exit code is the worst build's.
 
@@ -113,7 +128,7 @@ def _build(args) -> int:
     if not parallel:
         announce(0)
     try:
-        outcomes = run_campaign(_build_one, [BuildJob(s, args.out) for s in specs], workers=args.jobs,
+        outcomes = run_campaign(_build_one, [BuildJob(s, args.out, args.sign_key_file) for s in specs], workers=args.jobs,
                                 scheduler=args.scheduler, progress=report, label=lambda job: job.spec)
     except CampaignError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -127,6 +142,7 @@ class BuildJob:
 
     spec: str
     out: str
+    sign_key: bytes | None = None
 
 
 def _build_result(outcome) -> tuple[int, str]:
@@ -142,7 +158,7 @@ def _build_one(job: BuildJob) -> tuple[int, str]:
 
     spec = job.spec
     try:
-        report = build(spec, job.out)
+        report = build(spec, job.out, job.sign_key)
     except (SpecError, ArtifactError, ExpressionError) as exc:
         return EXIT_BAD_INPUT, f"error: {exc}"
     except SynthesisError as exc:
@@ -160,7 +176,7 @@ def _verify(args) -> int:
 
     worst = EXIT_OK
     for path in args.artifacts:
-        artifact = read_artifact(path, allow_unverified=True)
+        artifact = read_artifact(path, allow_unverified=True, key=args.key_file)
         kind = KINDS.get(artifact.kind)
         if kind is None:
             raise ArtifactError(f"{path}: unknown kind '{artifact.kind}'")
