@@ -15,32 +15,55 @@ SHOWN_ARRAY_SIZE = 8
 
 
 def describe(artifact: Artifact) -> str:
+    """The summary ``synth show`` prints; every string from the artifact goes through
+    :func:`printable`, every value through :func:`_fmt`, so no stored value can reach the
+    terminal as control characters or fail to print."""
     a = artifact.attrs
-    lines = [f"{artifact.path}", f"  kind {a['kind']}, name {a['name']}, synth {a['synth_version']}, "
-             f"format {a['format']} v{int(a['format_version'])}",
+    lines = [printable(artifact.path),
+             f"  kind {printable(a['kind'])}, name {printable(a['name'])}, synth "
+             f"{printable(a['synth_version'])}, format {printable(a['format'])} v{int(a['format_version'])}",
              f"  verified: {bool(a['verified'])}"]
-    sol = artifact.root.get("solution").attrs
-    lines += [f"  {k} = {float(v):.6g}" for k, v in sorted(sol.items()) if np.ndim(v) == 0 and not isinstance(v, str)]
-    status = artifact.root.get("solution").items.get("solver_status", ())
-    if status:
-        lines.append(f"  solver: {'; '.join(status)}")
-    cert = artifact.root.get("certificate").attrs
+    solution = _group(artifact, "solution")
+    lines += [f"  {printable(k)} = {_fmt(v)}" for k, v in sorted(solution.attrs.items())
+              if _is_number(v)]
+    status = solution.items.get("solver_status", ())
+    if status and isinstance(status, tuple):
+        lines.append(f"  solver: {'; '.join(printable(s) for s in status)}")
+    certificate = _group(artifact, "certificate")
     lines.append("  certificate:")
-    lines += [f"    {k:<28} {_fmt(v)}" for k, v in sorted(cert.items())]
-    arrays = artifact.root.get("certificate").items
-    lines += [f"    {k:<28} {np.array2string(np.asarray(v), precision=6)}"
+    lines += [f"    {printable(k):<28} {_fmt(v)}" for k, v in sorted(certificate.attrs.items())]
+    arrays = certificate.items
+    lines += [f"    {printable(k):<28} {np.array2string(v, precision=6)}"
               for k, v in sorted(arrays.items())
               if isinstance(v, np.ndarray) and v.ndim == 1 and v.size <= SHOWN_ARRAY_SIZE]
     notes = arrays.get("notes", ())
-    lines += [f"  note: {note}" for note in notes]
-    if artifact.root.has("simulation"):
-        for name, case in sorted(artifact.root.get("simulation").items.items()):
-            if isinstance(case, Group) and "L2" in case.attrs:
-                extra = "".join(f"   {k} = {float(v):.4g}" for k, v in sorted(case.attrs.items())
-                                if k not in ("L2", "E_tau", "t_r"))
-                lines.append(f"  simulation {name:<22} L2[x~] = {float(case.attrs['L2']):.4f}   "
-                             f"E[tau] = {float(case.attrs['E_tau']):.4f} N m s{extra}")
+    lines += [f"  note: {printable(note)}" for note in (notes if isinstance(notes, tuple) else ())]
+    simulation = artifact.root.items.get("simulation")
+    for name, case in sorted(simulation.items.items() if isinstance(simulation, Group) else ()):
+        if isinstance(case, Group) and all(_is_number(case.attrs.get(k)) for k in ("L2", "E_tau")):
+            extra = "".join(f"   {printable(k)} = {_fmt(v, '.4g')}" for k, v in sorted(case.attrs.items())
+                            if k not in ("L2", "E_tau", "t_r"))
+            lines.append(f"  simulation {printable(name):<22} L2[x~] = {float(case.attrs['L2']):.4f}   "
+                         f"E[tau] = {float(case.attrs['E_tau']):.4f} N m s{extra}")
     return "\n".join(lines)
+
+
+def printable(text: str) -> str:
+    """``text`` with every non-printable character (ANSI escapes, newlines, bidi controls)
+    replaced by its escaped form, e.g. ``\\x1b``."""
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii")
+                   for c in text)
+
+
+def _group(artifact: Artifact, path: str) -> Group:
+    node = artifact.root.get(path)
+    if not isinstance(node, Group):
+        raise ArtifactError(f"{artifact.path}: '/{path}' is a dataset, expected a group")
+    return node
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (np.ndarray, np.generic)) and value.ndim == 0 and value.dtype.kind in "fi"
 
 
 def stored_cases(artifact: Artifact):
@@ -71,9 +94,15 @@ def simulate_artifact(path: str, plot_file: str | None = None) -> int:
     return 0
 
 
-def _fmt(v) -> str:
-    if isinstance(v, (str, tuple)):
-        return str(v)
-    if np.asarray(v).dtype.kind == "b":
+def _fmt(v, spec: str = ".6g") -> str:
+    """A stored value as the summary shows it: strings made printable, bools as pass/FAIL,
+    numbers by ``spec``, arrays abridged."""
+    if isinstance(v, str):
+        return printable(v)
+    if isinstance(v, tuple):
+        return printable(", ".join(v))
+    if v.ndim:
+        return np.array2string(v, precision=6, threshold=SHOWN_ARRAY_SIZE)
+    if v.dtype.kind == "b":
         return "pass" if bool(v) else "FAIL"
-    return f"{float(v):.6g}"
+    return format(float(v), spec)
