@@ -108,9 +108,10 @@ def check_sampled_loop(artifact: Artifact) -> None:
         raise ArtifactError(f"'/solution/Kd' does not stabilize the sampled plant (spectral "
                             f"radius {radius:.6g} >= 1)")
     stored = artifact.root.get("certificate").attrs.get("sampled_spectral_radius")
-    if stored is None or np.ndim(stored) or np.asarray(stored).dtype.kind != "f" \
-            or not abs(float(stored) - radius) <= RADIUS_ATOL:
-        raise ArtifactError(f"'/certificate' attr sampled_spectral_radius is {stored!r}, "
+    number = isinstance(stored, np.ndarray) and stored.ndim == 0 and stored.dtype.kind == "f"
+    if not (number and abs(float(stored) - radius) <= RADIUS_ATOL):
+        found = f"{float(stored):.9g}" if number else "missing" if stored is None else "not a float"
+        raise ArtifactError(f"'/certificate' attr sampled_spectral_radius is {found}, "
                             f"the stored loop gives {radius:.9g}")
 
 

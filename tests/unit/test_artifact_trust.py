@@ -1,0 +1,376 @@
+"""Artifacts are untrusted input (issue 15): signatures, re-hashed tampering, reader denial of
+service, and a fuzz of structurally wrong but re-hashed trees.
+
+``content_sha256`` is unkeyed, so every tampered file here is re-hashed the way an attacker
+would; only the HMAC signature (with a key) or the reader's own checks may refuse it.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import runtime
+import runtime.artifact as reader
+from runtime.artifact import HASH_ATTR, SIGNATURE_ATTR, Group, content_hash, read_artifact
+from runtime.errors import ArtifactError
+from synth.artifact import _write_group, write_artifact
+from synth.cli import main
+
+ROOT = Path(__file__).resolve().parents[2]
+GOLDEN = sorted((ROOT / "artifacts").glob("*.h5"))
+KEY = b"correct horse battery staple"
+
+
+def golden_tree(name: str) -> Group:
+    return read_artifact(ROOT / "artifacts" / f"{name}.h5").root
+
+
+def rewritten(tmp_path, root: Group, name: str = "t.h5", key: bytes | None = None) -> Path:
+    """``root`` written and re-hashed (and signed with ``key``) as the writer does."""
+    path = tmp_path / name
+    write_artifact(path, root, key)
+    return path
+
+
+def refusal(path, **kwargs) -> str:
+    """The one-line message ``runtime.load`` refuses ``path`` with."""
+    with pytest.raises(ArtifactError) as info:
+        runtime.load(path, **kwargs)
+    message = str(info.value)
+    assert "\n" not in message and str(path) in message
+    return message
+
+
+@contextmanager
+def no_hang(seconds: int = 60):
+    """Fail (rather than hang the suite) if the block blocks for ``seconds``."""
+    def hung(*_):
+        raise AssertionError(f"blocked for {seconds} s")
+    previous = signal.signal(signal.SIGALRM, hung)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+# -- signatures ---------------------------------------------------------------------------
+
+def test_signed_artifact_loads_with_its_key(tmp_path):
+    path = rewritten(tmp_path, golden_tree("ch2_hinf"), key=KEY)
+    assert isinstance(read_artifact(path).attrs[SIGNATURE_ATTR], str)
+    assert runtime.load(path, key=KEY) is not None
+    assert runtime.load(path) is not None              # the hash alone still checks corruption
+
+
+def test_key_refuses_an_unsigned_artifact(tmp_path):
+    path = rewritten(tmp_path, golden_tree("ch2_hinf"))
+    assert "not signed" in refusal(path, key=KEY)
+
+
+def test_key_refuses_a_wrong_key(tmp_path):
+    path = rewritten(tmp_path, golden_tree("ch2_hinf"), key=KEY)
+    assert "signature does not match" in refusal(path, key=b"another key")
+
+
+def test_key_refuses_changed_and_rehashed_content(tmp_path):
+    root = read_artifact(rewritten(tmp_path, golden_tree("ch2_hinf"), key=KEY)).root
+    root.get("solution/Kd/B")[...] *= 1.01             # keep the signature, fix the hash
+    root.attrs[HASH_ATTR] = content_hash(root)
+    path = tmp_path / "forged.h5"
+    with h5py.File(path, "w") as handle:
+        _write_group(handle, root)
+    assert runtime.load(path) is not None              # the unkeyed hash is no protection
+    assert "signature does not match" in refusal(path, key=KEY)
+
+
+def test_signature_is_outside_the_content_hash():
+    root = golden_tree("ch2_hinf")
+    digest = content_hash(root)
+    root.attrs[SIGNATURE_ATTR] = "0" * 64
+    assert content_hash(root) == digest
+
+
+def test_key_must_be_bytes(tmp_path):
+    with pytest.raises(TypeError, match="bytes"):
+        runtime.load(GOLDEN[0], key="text")
+
+
+def test_cli_signs_and_verifies_with_key_files(tmp_path, capsys):
+    key_file, wrong = tmp_path / "key", tmp_path / "wrong"
+    key_file.write_bytes(KEY)
+    wrong.write_bytes(b"x")
+    path = rewritten(tmp_path, golden_tree("lpv_wu96"), key=KEY)
+    assert main(["verify", "--key-file", str(key_file), str(path)]) == 0
+    assert main(["verify", "--key-file", str(wrong), str(path)]) == 2
+    assert "signature does not match" in capsys.readouterr().err
+    unsigned = rewritten(tmp_path, golden_tree("lpv_wu96"), "unsigned.h5")
+    assert main(["verify", "--key-file", str(key_file), str(unsigned)]) == 2
+
+
+# -- re-hashed tampering the reader refuses -----------------------------------------------
+
+def _unstable_kd(root):
+    root.get("solution/Kd/A")[...] *= 3.0
+
+
+def _no_certificate(root):
+    del root.items["certificate"]
+
+
+def _verified_string(root):
+    root.attrs["verified"] = "false"
+
+
+def _verified_contradicts_certificate(root):
+    root.get("certificate").attrs["passed"] = False
+
+
+def _format_version_string(root):
+    root.attrs["format_version"] = "x"
+
+
+def _name_missing(root):
+    del root.attrs["name"]
+
+
+def _output_scale_missing(root):
+    del root.get("problem/computed_torque").attrs["output_scale"]
+
+
+def _stored_radius_edited(root):
+    root.get("certificate").attrs["sampled_spectral_radius"] = 0.5
+
+
+@pytest.mark.parametrize("edit, reason", [
+    (_unstable_kd, "does not stabilize the sampled plant"),
+    (_no_certificate, "no '/certificate'"),
+    (_verified_string, "root attribute 'verified' is 'false', expected a bool"),
+    (_verified_contradicts_certificate, "contradicts '/certificate' passed=False"),
+    (_format_version_string, "format_version 'x' is not supported"),
+    (_name_missing, "root attribute 'name' is missing"),
+    (_output_scale_missing, "'/problem/computed_torque' has no attribute 'output_scale'"),
+    (_stored_radius_edited, "sampled_spectral_radius is 0.5"),
+], ids=lambda v: v.__name__.lstrip("_") if callable(v) else "")
+def test_rehashed_lti_tampering_is_refused(tmp_path, edit, reason):
+    root = golden_tree("ch2_hinf")
+    edit(root)
+    assert reason in refusal(rewritten(tmp_path, root))
+
+
+@pytest.mark.parametrize("name, path", [("ch3_lpv_sf", "solution/X"), ("lpv_wu96", "solution/X"),
+                                        ("lpv_wu96", "solution/Y")])
+def test_rehashed_indefinite_lyapunov_matrix_is_refused(tmp_path, name, path):
+    root = golden_tree(name)
+    root.get(path)[...] *= -1.0
+    assert f"'/{path}' is not positive definite at grid point" in refusal(rewritten(tmp_path, root))
+
+
+def test_rehashed_zero_y_is_refused(tmp_path):
+    root = golden_tree("lpv_wu96")
+    root.get("solution/Y")[...] = 0.0
+    assert "'/solution/Y' is not positive definite" in refusal(rewritten(tmp_path, root))
+
+
+# -- reader denial of service from small files --------------------------------------------
+
+def base_file(path: Path) -> h5py.File:
+    """An HDF5 file with the root attributes of a real artifact, open for adding attacks."""
+    handle = h5py.File(path, "w")
+    for name, value in golden_tree("lpv_wu96").attrs.items():
+        handle.attrs[name] = list(value) if isinstance(value, tuple) else value
+    return handle
+
+
+def test_hard_link_fan_out_is_refused(tmp_path):
+    path = tmp_path / "fan.h5"
+    with base_file(path) as f:
+        levels = [f.create_group(f"g{i}") for i in range(12)]
+        levels[-1]["x"] = np.zeros(10)
+        for upper, lower in zip(levels, levels[1:]):
+            for k in range(10):
+                upper[f"l{k}"] = lower
+    with no_hang():
+        assert "second link to an object already read" in refusal(path)
+
+
+def test_cycle_back_to_the_root_is_refused(tmp_path):
+    path = tmp_path / "cycle.h5"
+    with base_file(path) as f:
+        f.create_group("a")["up"] = f["/"]
+    with no_hang():
+        assert "second link" in refusal(path)
+
+
+def test_external_storage_on_a_fifo_is_refused_without_reading(tmp_path):
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    path = tmp_path / "fifo.h5"
+    with base_file(path) as f:
+        f.create_dataset("d", shape=(1000,), dtype=float, external=[(str(fifo), 0, 8000)])
+    with no_hang():
+        assert "external storage" in refusal(path)
+
+
+def test_external_link_is_refused(tmp_path):
+    other = tmp_path / "other.h5"
+    with h5py.File(other, "w") as f:
+        f["secret"] = np.arange(4.0)
+    path = tmp_path / "extlink.h5"
+    with base_file(path) as f:
+        f["problem"] = h5py.ExternalLink(str(other), "/")
+    assert "is an external link" in refusal(path)
+
+
+def test_soft_link_is_refused(tmp_path):
+    path = tmp_path / "soft.h5"
+    with base_file(path) as f:
+        f["x"] = np.zeros(3)
+        f["y"] = h5py.SoftLink("/x")
+    assert "is a soft link" in refusal(path)
+
+
+def test_virtual_dataset_is_refused(tmp_path):
+    other = tmp_path / "other.h5"
+    with h5py.File(other, "w") as f:
+        f["secret"] = np.arange(4.0)
+    path = tmp_path / "vds.h5"
+    with base_file(path) as f:
+        layout = h5py.VirtualLayout(shape=(4,), dtype=float)
+        layout[:] = h5py.VirtualSource(str(other), "secret", shape=(4,))
+        f.create_virtual_dataset("v", layout)
+    assert "is virtual" in refusal(path)
+
+
+def test_gzip_bombs_are_refused_before_reading(tmp_path):
+    path = tmp_path / "bomb.h5"
+    with base_file(path) as f:
+        for i in range(8):                               # unwritten chunks: the file stays tiny
+            f.create_dataset(f"b{i}", shape=(49_000_000,), dtype=float, compression="gzip",
+                             chunks=(1_000_000,), fillvalue=1.0)
+    assert path.stat().st_size < 100_000
+    assert "too large" in refusal(path)
+
+
+def test_attribute_sizes_count_towards_the_cap(tmp_path, monkeypatch):
+    path = tmp_path / "attrs.h5"
+    with base_file(path) as f:
+        f.create_group("g").attrs["big"] = np.zeros(8000)
+    monkeypatch.setattr(reader, "MAX_BYTES", 60_000)
+    assert "too large" in refusal(path)
+
+
+def test_foreign_attribute_type_is_refused_before_reading(tmp_path):
+    path = tmp_path / "compound.h5"
+    with base_file(path) as f:
+        f.attrs["c"] = np.zeros(2, dtype=[("a", "f8"), ("b", "i4")])
+    assert "unsupported value type" in refusal(path)
+
+
+# -- fuzz: mutated, re-hashed golden trees ------------------------------------------------
+
+FUZZ_EXAMPLES = int(os.environ.get("SYNTH_FUZZ_EXAMPLES", "30"))
+TREES = {path.stem: read_artifact(path).root for path in GOLDEN}
+TRIED = {"inputs": 0}
+
+numbers = st.sampled_from([0.0, -0.0, 1.0, -1.0, 1e300, -1e300, 1e-300, np.nan, np.inf, -np.inf,
+                           2.0**63, 7, 0, -3, True, False])
+texts = st.text(st.characters(codec="utf-8"), max_size=30) | st.sampled_from(
+    ["\x1b[31mred\x1b[0m", "x" * 5000, "", "sin(" * 60 + "q" + ")" * 60, "nan", "1e309"])
+
+
+@st.composite
+def values(draw):
+    """A value of any type and shape the format can hold, often hostile."""
+    shape = draw(st.sampled_from([(), (0,), (1,), (3,), (2, 2), (4, 4), (1, 1, 1), (2, 3, 3)]))
+    kind = draw(st.sampled_from(["number", "array", "text", "texts", "group"]))
+    if kind == "number":
+        return draw(numbers)
+    if kind == "text":
+        return draw(texts)
+    if kind == "texts":
+        return draw(st.lists(texts, min_size=1, max_size=4))
+    if kind == "group":
+        return Group()
+    fill = draw(numbers)
+    dtype = bool if isinstance(fill, bool) else float
+    return np.full(shape, fill, dtype=dtype)
+
+
+def entries(group: Group, path: str = ""):
+    """(group, name, is_attr) of every attribute and child under ``group``."""
+    for name in group.attrs:
+        yield group, name, True
+    for name, child in group.items.items():
+        yield group, name, False
+        if isinstance(child, Group):
+            yield from entries(child, f"{path}/{name}")
+
+
+@st.composite
+def mutated(draw):
+    """A golden tree with 1–3 entries deleted, replaced or scaled."""
+    name = draw(st.sampled_from(sorted(TREES)))
+    root = read_artifact(ROOT / "artifacts" / f"{name}.h5").root
+    for _ in range(draw(st.integers(1, 3))):
+        listed = [e for e in entries(root) if not (e[0] is root and e[1] == HASH_ATTR)]
+        group, key, is_attr = draw(st.sampled_from(listed))
+        table = group.attrs if is_attr else group.items
+        action = draw(st.sampled_from(["delete", "replace", "scale"]))
+        if action == "delete":
+            del table[key]
+        elif action == "replace":
+            value = draw(values())
+            if is_attr and isinstance(value, Group):
+                value = draw(numbers)
+            table[key] = value
+        elif isinstance(table[key], np.ndarray) and table[key].dtype.kind == "f":
+            table[key] = table[key] * draw(st.sampled_from([0.0, -1.0, 1e300, np.nan, 1.0001]))
+    return root
+
+
+def outcome_of_cli(argv, capsys) -> int:
+    code = main(argv)
+    out, err = capsys.readouterr()
+    assert code in (0, 1, 2), (code, err)
+    assert "Traceback" not in out + err
+    return code
+
+
+@settings(max_examples=FUZZ_EXAMPLES, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow,
+                                 HealthCheck.data_too_large])
+@given(root=mutated())
+def test_fuzzed_artifacts_give_a_value_or_an_artifact_error(root, capsys):
+    folder = Path(tempfile.mkdtemp(prefix="synth-fuzz-"))
+    try:
+        try:
+            path = rewritten(folder, root)
+        except ArtifactError:
+            return                                      # the writer itself refuses the value
+        TRIED["inputs"] += 1
+        try:
+            runtime.load(path)
+        except ArtifactError as exc:
+            assert "\n" not in str(exc)
+        outcome_of_cli(["show", str(path)], capsys)
+        outcome_of_cli(["verify", str(path)], capsys)
+    finally:
+        shutil.rmtree(folder)
+
+
+def test_fuzz_tried_inputs():
+    """Report how many mutated artifacts the fuzz test wrote and checked (run it with -s)."""
+    print(f"\nfuzz: {TRIED['inputs']} mutated, re-hashed artifacts through load, show, verify")
