@@ -374,3 +374,33 @@ def test_fuzzed_artifacts_give_a_value_or_an_artifact_error(root, capsys):
 def test_fuzz_tried_inputs():
     """Report how many mutated artifacts the fuzz test wrote and checked (run it with -s)."""
     print(f"\nfuzz: {TRIED['inputs']} mutated, re-hashed artifacts through load, show, verify")
+
+
+# -- a build loads its own artifact back ---------------------------------------------------
+
+def _lpv_spec(tmp_path, name: str, basis: list[str]) -> Path:
+    from tests.unit.kind_spec_helpers import dump
+    from tests.unit.test_lpv_kinds import SF_SPEC
+
+    spec = tmp_path / f"{name}.yaml"
+    spec.write_text(dump({**SF_SPEC, "name": name, "basis": basis}))
+    return spec
+
+
+def test_build_signs_with_the_key_file(tmp_path, capsys):
+    key_file = tmp_path / "key"
+    key_file.write_bytes(KEY)
+    spec = _lpv_spec(tmp_path, "signed_sf", ["1", "cos(th)"])
+    assert main(["build", str(spec), "-o", str(tmp_path / "out"), "--sign-key-file", str(key_file)]) == 0
+    path = tmp_path / "out" / "signed_sf.h5"
+    assert runtime.load(path, key=KEY) is not None
+    assert "signature does not match" in refusal(path, key=b"other")
+
+
+def test_build_fails_and_removes_an_artifact_the_runtime_refuses(tmp_path, capsys):
+    deep = "sin(" * 45 + "th" + ")" * 45              # legal; its derivative is > 1000 characters
+    spec = _lpv_spec(tmp_path, "deep_basis", ["1", deep])
+    assert main(["build", str(spec), "-o", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "the runtime refuses the artifact" in err and "too long" in err
+    assert not (tmp_path / "out" / "deep_basis.h5").exists()
