@@ -125,8 +125,8 @@ def test_every_declared_entry_deleted_or_misshaped_is_refused_naming_it(path, tm
     (``runtime.load`` after reading) and the kind's ``load`` raise ArtifactError naming the
     entry, and ``synth verify`` of the file exits 2 with one line naming it."""
     golden = read_artifact(path).root
-    for outside in ("simulation", "certificate"):   # not read before the layout check fails:
-        golden.items.pop(outside, None)             # smaller files, a faster test
+    golden.items.pop("simulation", None)            # not read before the layout check fails:
+    golden.items["certificate"] = Group({"passed": golden.attrs["verified"]})   # smaller files
     kind = KINDS[golden.attrs["kind"]]
     for number, entry in enumerate(_present_entries(kind.layout, golden)):
         for how in ("deleted", "misshaped"):
