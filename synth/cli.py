@@ -186,9 +186,7 @@ def _verify(args) -> int:
             raise ArtifactError(f"{path}: {exc}") from None
         cert = kind.certify(problem, solution)
         stored = artifact.root.get("certificate").attrs
-        mismatched = [k for k, v in cert.figures.items()
-                      if k in stored and not np.isclose(float(stored[k]), v, rtol=1e-6, atol=1e-12)
-                      and not (np.isinf(v) and np.isinf(float(stored[k])))]
+        mismatched = [k for k, v in cert.figures.items() if k in stored and not _same_figure(stored[k], v)]
         ok = cert.passed and bool(stored.get("passed")) and not mismatched
         if cert.passed and mismatched:
             detail = "stored figures differ: " + ", ".join(mismatched)
@@ -199,6 +197,14 @@ def _verify(args) -> int:
         print(f"{path}: {'verified' if ok else 'NOT verified'} ({detail})")
         worst = max(worst, EXIT_OK if ok else EXIT_NO_SOLUTION)
     return worst
+
+
+def _same_figure(stored, value: float) -> bool:
+    """Whether a stored certificate figure is a float equal to the recomputed ``value``."""
+    if not (isinstance(stored, np.ndarray) and stored.ndim == 0 and stored.dtype.kind == "f"):
+        return False
+    return bool(np.isclose(float(stored), value, rtol=1e-6, atol=1e-12)
+                or (np.isinf(value) and float(stored) == value))
 
 
 def _show(args) -> int:

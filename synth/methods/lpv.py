@@ -24,14 +24,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from runtime.artifact import Artifact, Group
-from runtime.errors import ExpressionError
+from runtime.errors import ArtifactError, ExpressionError
 from runtime.laws.lpv import StoredLPV, stored_lpv_of, stored_lpv_sf
 from runtime.layouts import LAYOUTS, LPV_STACKS
 from runtime.lpv_formulas import state_feedback_form
 from runtime.lpv_plant import ExpressionBasis, ExpressionPlant, QuasiLPVPlant
 from runtime.stored import robot_to_group
 from synth.lpv import (LPVCertificate, LPVOutputFeedback, LPVProblem, LPVStateFeedback,
-                       SolveStats, rate_vertices, refined_grid)
+                       SolveStats, grid_axes, rate_vertices, refined_grid)
 from synth.problems.quasi_lpv import quasi_lpv_problem
 from synth.robot_spec import read_robot
 from synth.scenario_spec import SimulationPlan, read_controller_period, read_simulation
@@ -442,7 +442,12 @@ def store_lpv_of(problem: LPVDesignProblem, solution: LPVOutputFeedback, root: G
 
 
 def _problem(artifact: Artifact, kind: str, s: StoredLPV, plant) -> LPVDesignProblem:
-    """The design problem of a stored LPV artifact whose LMIs see ``plant``."""
+    """The design problem of a stored LPV artifact whose LMIs see ``plant``; ArtifactError if
+    its grid is not the tensor product the certificate refines."""
+    try:
+        grid_axes(s.grid)
+    except ValueError as exc:
+        raise ArtifactError(f"'/problem/rho': {exc}") from None
     options = SynthesisOptions(*(LAYOUTS[kind].attr(artifact, "problem/synthesis", k) for k in (
         "backoff", "margin", "constant_hat", "reconstruction_slack", "check_factor", "solver")))
     lpv = LPVProblem(s.names, s.grid, s.rate_bounds, plant, s.basis, s.basis_y)

@@ -17,7 +17,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 import runtime
@@ -282,7 +282,7 @@ def test_foreign_attribute_type_is_refused_before_reading(tmp_path):
 # -- fuzz: mutated, re-hashed golden trees ------------------------------------------------
 
 FUZZ_EXAMPLES = int(os.environ.get("SYNTH_FUZZ_EXAMPLES", "30"))
-TREES = {path.stem: read_artifact(path).root for path in GOLDEN}
+TREES = [path.stem for path in GOLDEN]
 TRIED = {"inputs": 0}
 
 numbers = st.sampled_from([0.0, -0.0, 1.0, -1.0, 1e300, -1e300, 1e-300, np.nan, np.inf, -np.inf,
@@ -309,35 +309,34 @@ def values(draw):
     return np.full(shape, fill, dtype=dtype)
 
 
-def entries(group: Group, path: str = ""):
+def entries(group: Group):
     """(group, name, is_attr) of every attribute and child under ``group``."""
     for name in group.attrs:
         yield group, name, True
     for name, child in group.items.items():
         yield group, name, False
         if isinstance(child, Group):
-            yield from entries(child, f"{path}/{name}")
+            yield from entries(child)
 
 
-@st.composite
-def mutated(draw):
-    """A golden tree with 1–3 entries deleted, replaced or scaled."""
-    name = draw(st.sampled_from(sorted(TREES)))
+#: One mutation: which entry (an index, modulo the tree's entries), what to do, and with what.
+edits = st.tuples(st.integers(0, 10**6), st.sampled_from(["delete", "replace", "scale"]), values(),
+                  st.sampled_from([0.0, -1.0, 1e300, np.nan, 1.0001]))
+
+
+def mutated(name: str, changes) -> Group:
+    """The golden tree ``name`` with ``changes`` (see :data:`edits`) applied in order."""
     root = read_artifact(ROOT / "artifacts" / f"{name}.h5").root
-    for _ in range(draw(st.integers(1, 3))):
+    for index, action, value, factor in changes:
         listed = [e for e in entries(root) if not (e[0] is root and e[1] == HASH_ATTR)]
-        group, key, is_attr = draw(st.sampled_from(listed))
+        group, key, is_attr = listed[index % len(listed)]
         table = group.attrs if is_attr else group.items
-        action = draw(st.sampled_from(["delete", "replace", "scale"]))
         if action == "delete":
             del table[key]
         elif action == "replace":
-            value = draw(values())
-            if is_attr and isinstance(value, Group):
-                value = draw(numbers)
-            table[key] = value
+            table[key] = 0.5 if is_attr and isinstance(value, Group) else value
         elif isinstance(table[key], np.ndarray) and table[key].dtype.kind == "f":
-            table[key] = table[key] * draw(st.sampled_from([0.0, -1.0, 1e300, np.nan, 1.0001]))
+            table[key] = table[key] * factor
     return root
 
 
@@ -350,14 +349,15 @@ def outcome_of_cli(argv, capsys) -> int:
 
 
 @settings(max_examples=FUZZ_EXAMPLES, deadline=None, derandomize=True,
+          phases=[Phase.explicit, Phase.reuse, Phase.generate],   # an example costs ~1 s
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow,
                                  HealthCheck.data_too_large])
-@given(root=mutated())
-def test_fuzzed_artifacts_give_a_value_or_an_artifact_error(root, capsys):
+@given(name=st.sampled_from(sorted(TREES)), changes=st.lists(edits, min_size=1, max_size=3))
+def test_fuzzed_artifacts_give_a_value_or_an_artifact_error(name, changes, capsys):
     folder = Path(tempfile.mkdtemp(prefix="synth-fuzz-"))
     try:
         try:
-            path = rewritten(folder, root)
+            path = rewritten(folder, mutated(name, changes))
         except ArtifactError:
             return                                      # the writer itself refuses the value
         TRIED["inputs"] += 1
