@@ -404,3 +404,13 @@ def test_build_fails_and_removes_an_artifact_the_runtime_refuses(tmp_path, capsy
     err = capsys.readouterr().err
     assert "the runtime refuses the artifact" in err and "too long" in err
     assert not (tmp_path / "out" / "deep_basis.h5").exists()
+
+
+def test_show_escapes_control_characters_of_artifact_strings(tmp_path, capsys):
+    root = golden_tree("ch2_hinf")
+    root.attrs["name"] = "\x1b[2J\x1b]0;owned\x07name"
+    root.get("certificate").items["notes"] = ("\x1b[31mred\u202e", "line\nbreak")
+    assert main(["show", str(rewritten(tmp_path, root))]) == 0
+    out = capsys.readouterr().out
+    assert "\x1b" not in out and "\u202e" not in out and "\x07" not in out
+    assert "name \\x1b[2J\\x1b]0;owned\\x07name" in out and "note: line\\nbreak" in out
