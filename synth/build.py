@@ -9,12 +9,13 @@ from pathlib import Path
 
 import numpy as np
 
-from runtime import controller_from_artifact
+from runtime import controller_from_artifact, load
 from runtime.artifact import Artifact, Group
 from runtime.errors import ArtifactError, ExpressionError
 from runtime.sim import run
 from runtime.stored import result_to_items, robot_to_group, scenario_to_group
 from synth.artifact import new_root, write_artifact
+from runtime.errors import ArtifactError
 from synth.errors import SpecError, SynthesisError
 from synth.kinds import KINDS
 from synth.spec import Spec, load_spec
@@ -115,8 +116,10 @@ def _reason(exc: Exception) -> str:
     return f"{type(exc).__name__}: {str(exc)[:200]}" if str(exc) else type(exc).__name__
 
 
-def build(spec_path: str | Path, out_dir: str | Path) -> BuildReport:
-    """Build one spec into ``out_dir/<name>.h5``; raises SpecError or SynthesisError.
+def build(spec_path: str | Path, out_dir: str | Path, sign_key: bytes | None = None) -> BuildReport:
+    """Build one spec into ``out_dir/<name>.h5`` (signed with ``sign_key`` if given) and load
+    it back with the runtime; raises SpecError, SynthesisError or ArtifactError (the runtime
+    refuses the artifact, which is then removed).
 
     A certified design whose simulation diverges is written flagged unverified, with a failed
     check ``simulation_<case>_finite`` in its certificate, so that it can be inspected.
@@ -132,6 +135,7 @@ def build(spec_path: str | Path, out_dir: str | Path) -> BuildReport:
     root.items["spec"] = spec.text
     kind.store(problem, solution, root)
     kind.layout.check(root)             # a writer that drifts from its declaration fails here
+    root.items["certificate"] = cert.to_group()       # the runtime's checks read it
     simulated = Simulated({}, {})
     plan = getattr(problem, "simulation", None)
     if plan is not None and cert.passed:
@@ -141,8 +145,13 @@ def build(spec_path: str | Path, out_dir: str | Path) -> BuildReport:
             cert.checks[f"simulation_{case}_finite"] = False
             cert.notes.append(f"simulation case '{case}' diverged: {reason}")
         root.attrs["verified"] = cert.passed
-    root.items["certificate"] = cert.to_group()
-    write_artifact(path, root)
+        root.items["certificate"] = cert.to_group()
+    write_artifact(path, root, sign_key)
+    try:
+        load(path, allow_unverified=not cert.passed, key=sign_key)
+    except ArtifactError as exc:
+        path.unlink()
+        raise ArtifactError(f"{spec_path}: the runtime refuses the artifact built from it: {exc}") from None
     return BuildReport(str(spec_path), str(path), kind.name, kind.describe(problem, solution, cert),
                        cert.passed, cert.failed_checks, simulated.indexes, simulated.diverged)
 

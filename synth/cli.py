@@ -50,10 +50,14 @@ def _parser() -> argparse.ArgumentParser:
                    help="parallel builds in local processes (default 1: one after the other)")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="build on the Dask distributed cluster at ADDRESS (tcp://host:8786)")
+    p.add_argument("--sign-key-file", metavar="FILE", type=_key,
+                   help="sign each artifact with HMAC-SHA256 under the bytes of FILE")
     p.set_defaults(run=_build)
 
     p = sub.add_parser("verify", help="recompute certificates from artifacts alone (files or folders)")
     p.add_argument("artifacts", nargs="+", metavar="ARTIFACT|DIR")
+    p.add_argument("--key-file", metavar="FILE", type=_key,
+                   help="refuse artifacts not signed under the bytes of FILE")
     p.set_defaults(run=_verify)
 
     p = sub.add_parser("show", help="print artifacts' summaries (files or folders)")
@@ -102,6 +106,17 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _key(text: str) -> bytes:
+    """The signing key: every byte of the file ``text`` names."""
+    try:
+        key = Path(text).read_bytes()
+    except OSError as exc:
+        raise argparse.ArgumentTypeError(f"cannot read key file {text}: {exc.strerror}") from None
+    if not key:
+        raise argparse.ArgumentTypeError(f"key file {text} is empty")
+    return key
+
+
 def _build(args) -> int:
     """Build every spec through the campaign runner; the exit code is the worst build's.
 
@@ -129,7 +144,7 @@ def _build(args) -> int:
     if not parallel:
         announce(0)
     try:
-        outcomes = run_campaign(_build_one, [BuildJob(s, args.out) for s in specs], workers=args.jobs,
+        outcomes = run_campaign(_build_one, [BuildJob(s, args.out, args.sign_key_file) for s in specs], workers=args.jobs,
                                 scheduler=args.scheduler, progress=report, label=lambda job: job.spec)
     except CampaignError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -143,6 +158,7 @@ class BuildJob:
 
     spec: str
     out: str
+    sign_key: bytes | None = None
 
 
 def _build_result(outcome) -> tuple[int, str]:
@@ -158,7 +174,7 @@ def _build_one(job: BuildJob) -> tuple[int, str]:
 
     spec = job.spec
     try:
-        report = build(spec, job.out)
+        report = build(spec, job.out, job.sign_key)
     except (SpecError, ArtifactError, ExpressionError) as exc:
         return EXIT_BAD_INPUT, f"error: {exc}"
     except SynthesisError as exc:
@@ -182,7 +198,7 @@ def _verify(args) -> int:
 
     worst = EXIT_OK
     for path in artifacts_in(args.artifacts):
-        artifact = read_artifact(path, allow_unverified=True)
+        artifact = read_artifact(path, allow_unverified=True, key=args.key_file)
         kind = KINDS.get(artifact.kind)
         if kind is None:
             raise ArtifactError(f"{path}: unknown kind '{artifact.kind}'")
@@ -192,9 +208,7 @@ def _verify(args) -> int:
             raise ArtifactError(f"{path}: {exc}") from None
         cert = kind.certify(problem, solution)
         stored = artifact.root.get("certificate").attrs
-        mismatched = [k for k, v in cert.figures.items()
-                      if k in stored and not np.isclose(float(stored[k]), v, rtol=1e-6, atol=1e-12)
-                      and not (np.isinf(v) and np.isinf(float(stored[k])))]
+        mismatched = [k for k, v in cert.figures.items() if k in stored and not _same_figure(stored[k], v)]
         ok = cert.passed and bool(stored.get("passed")) and not mismatched
         failed_at_build = [k[len("check_"):] for k, v in stored.items() if k.startswith("check_") and not v]
         if cert.passed and mismatched:
@@ -208,6 +222,14 @@ def _verify(args) -> int:
         print(f"{path}: {'verified' if ok else 'NOT verified'} ({detail})")
         worst = max(worst, EXIT_OK if ok else EXIT_NO_SOLUTION)
     return worst
+
+
+def _same_figure(stored, value: float) -> bool:
+    """Whether a stored certificate figure is a float equal to the recomputed ``value``."""
+    if not (isinstance(stored, np.ndarray) and stored.ndim == 0 and stored.dtype.kind == "f"):
+        return False
+    return bool(np.isclose(float(stored), value, rtol=1e-6, atol=1e-12)
+                or (np.isinf(value) and float(stored) == value))
 
 
 def _show(args) -> int:
