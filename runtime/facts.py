@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from runtime.artifact import Artifact
+from runtime.artifact import Artifact, normalize
 from runtime.errors import ArtifactError
 from runtime.laws.lpv import stored_lpv_of, stored_lpv_sf
 from runtime.layouts import LAYOUTS
@@ -108,6 +108,7 @@ def check_sampled_loop(artifact: Artifact) -> None:
         raise ArtifactError(f"'/solution/Kd' does not stabilize the sampled plant (spectral "
                             f"radius {radius:.6g} >= 1)")
     stored = artifact.root.get("certificate").attrs.get("sampled_spectral_radius")
+    stored = None if stored is None else normalize(stored)      # a tree being built holds floats
     number = isinstance(stored, np.ndarray) and stored.ndim == 0 and stored.dtype.kind == "f"
     if not (number and abs(float(stored) - radius) <= RADIUS_ATOL):
         found = f"{float(stored):.9g}" if number else "missing" if stored is None else "not a float"
