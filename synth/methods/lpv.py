@@ -510,7 +510,7 @@ def until_certified(problem: LPVDesignProblem, design) -> LPVStateFeedback | LPV
                 f"{sol.problem.grid.shape[0]} solve points (worst at rho = {where}): add "
                 "scheduling points around there, try a richer basis, smaller rate bounds or a "
                 "smaller range" + (", or a larger synthesis.reconstruction_slack"
-                                   if problem.kind == "lpv_of" else ""))
+                                   if isinstance(sol, LPVOutputFeedback) else ""))
         notes.append(hint)
     _progress(f"{problem.kind}: {notes[-1]}")
     fields = {f.name: getattr(sol, f.name) for f in dataclasses.fields(sol)}

@@ -237,7 +237,7 @@ ROBOT_CALL = "{name}_step(&s, in, in + N, in + 2 * N, in + 3 * N, in + 4 * N, ou
 def replay_robot_law(artifact: Artifact, law, folder: Path) -> None:
     measurements = recorded_measurements(artifact)
     law.reset()
-    expected = np.array([law.step(0.0, m).u for m in measurements])
+    expected = np.array([law.step(k * law.dt, m).u for k, m in enumerate(measurements)])
     n = expected.shape[1]
     rows = np.array([np.concatenate([m.q, m.qd, m.q_ref, m.qd_ref, m.qdd_ref])
                      for m in measurements])
@@ -273,7 +273,9 @@ def test_c_explicit_lti_step_replays_the_discrete_controller(tmp_path):
     law = hinf_law(artifact)
     scale = float(robot_artifact.root.get("problem/computed_torque").attrs["output_scale"])
     rows = np.array([scale * (m.q_ref - m.q) for m in recorded_measurements(robot_artifact)])
-    expected = np.array([law.step(0.0, y) for y in rows])
+    zero = np.zeros(rows.shape[1])
+    expected = np.array([law.step(k * law.dt, Measurement(y, zero, zero, zero, zero)).u
+                         for k, y in enumerate(rows)])
     assert_same_commands(run_c(artifact, tmp_path, rows, law.C.shape[0],
                                "{name}_step(&s, in, out)"), expected)
 
