@@ -298,6 +298,9 @@ def law_code(artifact: Artifact) -> LawCode:
     if artifact.kind not in LAWS:
         reason = NOT_EXPORTED.get(artifact.kind, f"kind {artifact.kind!r} has no C export")
         raise ValueError(f"{reason} (C export covers {', '.join(LAWS)})")
+    if artifact.root.has("problem/torque_limit"):
+        raise ValueError("the C law does not apply controller.torque_limit yet: export the "
+                         "design without it and saturate in the calling controller")
     return LAWS[artifact.kind](artifact)
 
 

@@ -29,7 +29,7 @@ from runtime.layouts import LAYOUTS
 from runtime.stored import scenario_from_group
 from synth.cli import main
 from synth.export import export_json, from_plain_number, to_plain
-from synth.export_c import NOT_EXPORTED, c_name, export_c
+from synth.export_c import NOT_EXPORTED, c_name, export_c, law_code
 from synth.export_mat import export_mat, mat_name, names_table
 from synth.interop import closed_loop, controller, generalized_plant
 
@@ -322,3 +322,12 @@ def test_c_export_refuses_the_laws_it_does_not_cover(tmp_path, capsys, name):
     assert main(["export", str(ARTIFACTS / f"{name}.h5"), "--to", "c", "-o", str(tmp_path)]) == 2
     assert "not exported to C" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_c_export_refuses_a_design_with_torque_limits():
+    """The C law has no saturation: an artifact with /problem/torque_limit is refused, not
+    exported as a law that would differ from the runtime's."""
+    root = copy.deepcopy(load("ch3_game_hinf").root)
+    root.group("problem").items["torque_limit"] = np.full(3, 0.5)
+    with pytest.raises(ValueError, match="torque_limit"):
+        law_code(Artifact("limited", root))
