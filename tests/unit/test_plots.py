@@ -12,22 +12,11 @@ import runtime
 from synth.cli import main
 from synth.plot import (CROSSOVER_DECADES, plot_artifact, runs_figure, sensitivity_figure,
                         stored_runs)
+from tests.unit.test_lti_kind import EXPLICIT
 
 ARTIFACTS = Path(__file__).resolve().parents[2] / "artifacts"
 GOLDEN = sorted(ARTIFACTS.glob("*.h5"))
 NOTHING_TO_PLOT = {"lpv_wu96"}     # explicit LPV plant, no stored simulation
-
-EXPLICIT_HINF = """\
-kind: hinf
-name: explicit_hinf
-plant:
-  A: [[-1, 2], [0, -3]]
-  B: [[1, 0, 0], [0, 1, 1]]
-  C: [[1, 0], [0, 1], [0, 0], [1, 1]]
-  D: [[0, 0, 0], [0, 0, 0], [0, 0, 1], [0, 1, 0]]
-  nmeas: 1
-  ncon: 1
-"""
 
 
 def _read(name):
@@ -140,7 +129,7 @@ def test_plot_says_when_there_is_nothing_to_plot(tmp_path, capsys):
     """An explicit hinf plant (no weights, no simulation) and lpv_wu96: one line, exit 0,
     no folder created."""
     spec = tmp_path / "explicit_hinf.yaml"
-    spec.write_text(EXPLICIT_HINF)
+    spec.write_text(EXPLICIT.format(kind="hinf", name="explicit_hinf"))
     assert main(["build", str(spec), "--out", str(tmp_path / "built")]) == 0
     capsys.readouterr()
     for artifact in (tmp_path / "built" / "explicit_hinf.h5", ARTIFACTS / "lpv_wu96.h5"):
