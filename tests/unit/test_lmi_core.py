@@ -131,11 +131,7 @@ def second_moment_operator(As, P) -> np.ndarray:
 def coupled_lyapunov(As, P) -> np.ndarray:
     """X_i = A_iᵀ E_i(X) A_i + I solved as one linear system (the adjoint operator)."""
     N, n = len(As), As[0].shape[0]
-    adjoint = np.zeros((N * n * n, N * n * n))
-    for i in range(N):
-        for j in range(N):
-            adjoint[i * n * n:(i + 1) * n * n, j * n * n:(j + 1) * n * n] = \
-                P[i, j] * np.kron(As[i].T, As[i].T)
+    adjoint = second_moment_operator(As, P).T            # kron(A, A)ᵀ = kron(Aᵀ, Aᵀ)
     x = np.linalg.solve(np.eye(N * n * n) - adjoint, np.tile(np.eye(n).reshape(-1), N))
     return x.reshape(N, n, n)
 
