@@ -456,20 +456,27 @@ class ClosedChain:
 
     # ------------------------------------------------------------------ constrained dynamics
 
+    def _kernel_solution(self, q: list, qd: list, tau: list):
+        """The float kernel's solution at lists of floats, or None where there is no kernel
+        (arms other than 3-link) or it refuses a non-finite or singular case: the callers
+        then take the numpy path, which raises or handles what the kernel refused."""
+        if self._kernel is None:
+            return None
+        try:
+            return self._kernel.solve(q, qd, tau)
+        except (ValueError, ArithmeticError):
+            return None
+
     def _solve(self, q, qd, tau):
         """(q̈, ẍ_o, μ, grasp offsets R(φ_o) c_i with φ_o as each arm sees it) of the
         constrained system at validated arrays: the float kernel for 3-link arms
         (``runtime.robots.closed_chain_kernels``), else (or where the kernel refuses a
         non-finite or singular case) :meth:`_solve_arrays`."""
-        if self._kernel is not None:
-            try:
-                solution = self._kernel.solve(q.tolist(), qd.tolist(), tau.tolist())
-            except (ValueError, ArithmeticError):
-                pass
-            else:
-                return (np.array(solution.qdd), np.array(solution.load_acceleration),
-                        np.array(solution.mu).reshape(self.m, K),
-                        np.array([t.offset for t in solution.arms]))
+        solution = self._kernel_solution(q.tolist(), qd.tolist(), tau.tolist())
+        if solution is not None:
+            return (np.array(solution.qdd), np.array(solution.load_acceleration),
+                    np.array(solution.mu).reshape(self.m, K),
+                    np.array([t.offset for t in solution.arms]))
         qdd, load_acc, mu, angles = self._solve_arrays(q, qd, tau)
         offsets = np.array([self.grasp_offset(i, angle) for i, angle in enumerate(angles)])
         return qdd, load_acc, mu, offsets
@@ -529,22 +536,18 @@ class ClosedChain:
         """L_i, D_i, D_i q̇_i and :meth:`constrained_motion` at (q, q̇, τ) in one evaluation
         (the float kernel's terms for 3-link arms), for a controller that needs them all."""
         q, qd, tau = self._vector(q, "q"), self._vector(qd, "qd"), self._vector(tau, "tau")
-        if self._kernel is not None:
-            try:
-                solution = self._kernel.solve(q.tolist(), qd.tolist(), tau.tolist())
-            except (ValueError, ArithmeticError):
-                pass
-            else:
-                arms = solution.arms
-                mu = np.array(solution.mu).reshape(self.m, K)
-                offsets = np.array([t.offset for t in arms])
-                motion = ClosedChainMotion(np.array(solution.qdd),
-                                           np.array(solution.load_acceleration),
-                                           self._wrenches(mu, offsets))
-                jacobians = [np.array([t.jacobian[:3], t.jacobian[3:], (1.0, 1.0, 1.0)])
-                             for t in arms]
-                return ChainSample(np.array([t.pose for t in arms]), jacobians,
-                                   np.array([t.rate for t in arms]), motion)
+        solution = self._kernel_solution(q.tolist(), qd.tolist(), tau.tolist())
+        if solution is not None:
+            arms = solution.arms
+            mu = np.array(solution.mu).reshape(self.m, K)
+            offsets = np.array([t.offset for t in arms])
+            motion = ClosedChainMotion(np.array(solution.qdd),
+                                       np.array(solution.load_acceleration),
+                                       self._wrenches(mu, offsets))
+            jacobians = [np.array([t.jacobian[:3], t.jacobian[3:], (1.0, 1.0, 1.0)])
+                         for t in arms]
+            return ChainSample(np.array([t.pose for t in arms]), jacobians,
+                               np.array([t.rate for t in arms]), motion)
         terms = [self._load_terms(i, q[s], None) for i, s in enumerate(self._slices)]
         return ChainSample(np.array([t.pose for t in terms]), [t.jacobian for t in terms],
                            np.array([t.jacobian @ qd[s] for t, s in zip(terms, self._slices)]),
@@ -553,11 +556,9 @@ class ClosedChain:
     def forward_dynamics(self, q, qd, tau) -> np.ndarray:
         """q̈ of the constrained closed chain under τ (:meth:`constrained_motion`)."""
         q, qd, tau = self._vector(q, "q"), self._vector(qd, "qd"), self._vector(tau, "tau")
-        if self._kernel is not None:
-            try:
-                return np.array(self._kernel.solve(q.tolist(), qd.tolist(), tau.tolist()).qdd)
-            except (ValueError, ArithmeticError):
-                pass
+        solution = self._kernel_solution(q.tolist(), qd.tolist(), tau.tolist())
+        if solution is not None:
+            return np.array(solution.qdd)
         return self._solve_arrays(q, qd, tau)[0]
 
     def unchecked_forward_dynamics(self, q, qd, tau) -> list[float]:
@@ -569,11 +570,9 @@ class ClosedChain:
         :meth:`forward_dynamics` to rounding; where the kernel refuses (other arms, a
         non-finite value, a singular system) the result is :meth:`forward_dynamics`'s.
         """
-        if self._kernel is not None:
-            try:
-                return self._kernel.solve(q, qd, tau).qdd
-            except (ValueError, ArithmeticError):
-                pass
+        solution = self._kernel_solution(q, qd, tau)
+        if solution is not None:
+            return solution.qdd
         return self.forward_dynamics(np.array(q, float), np.array(qd, float),
                                      np.array(tau, float)).tolist()
 
