@@ -1,7 +1,7 @@
 """The measured reasons behind the Sect. 9.8 comparison in docs/results.md: the neural designs
 of specs/ch9_neural_arc_*.yaml re-simulated with one change each (no adaptation, S = 1e12;
 no disturbances; the load starting on the arc; ρ = 0.01 and 0.9), and the game-theory design
-of specs/ch9_game_*.yaml (γ = 4, Q1 = 10 I, Q2 = R = I, K_i = 0.9) run on the same arc, load
+of specs/ch9_game_arc_*.yaml (γ = 4, Q1 = 10 I, Q2 = R = I, K_i = 0.9) on the same arc, load
 and disturbances (Table 9.5/9.6's game rows).  Prints one line per variant.
 
 Run: PYTHONPATH=. python benchmarks/ch9_neural_reasons.py   (about two minutes)
@@ -10,7 +10,6 @@ Run: PYTHONPATH=. python benchmarks/ch9_neural_reasons.py   (about two minutes)
 from __future__ import annotations
 
 import copy
-import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -19,8 +18,6 @@ import yaml
 from runtime.laws.cooperative_robust import GameMotion
 from runtime.sim import run
 from synth.kinds import KINDS
-from synth.methods.cooperative_neural import ArcSetup
-from synth.problems.cooperative_reduced import ReducedSetup, reduced_indexes
 from synth.spec import parse_spec
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -38,20 +35,14 @@ def neural(data: dict) -> dict:
     return kind.indexes(problem, kind.solve(problem), problem.simulation.plant, result)
 
 
-def game_on_the_arc(game_spec: str, neural_data: dict) -> dict:
-    """The game design of ``game_spec`` with the load, path and disturbances of ``neural_data``."""
-    data = yaml.safe_load((ROOT / "specs" / f"{game_spec}.yaml").read_text())
-    data["system"] = neural_data["system"]
-    data["path"] = neural_data["path"]
-    data["simulation"] = neural_data["simulation"]
-    kind, problem = _read(data)
+def game_on_the_arc(game_spec: str) -> dict:
+    """The game design of ``specs/{game_spec}.yaml`` (Table 9.5/9.6's game rows)."""
+    kind, problem = _read(yaml.safe_load((ROOT / "specs" / f"{game_spec}.yaml").read_text()))
     solution = kind.solve(problem)
-    fields = {f.name: getattr(problem.setup, f.name) for f in dataclasses.fields(ReducedSetup)}
-    setup = ArcSetup(**fields, center=np.array(neural_data["arc"]["center"]),
-                     radius=float(neural_data["arc"]["radius"]))
     (_, scenario), = problem.simulation.cases
-    result = run(setup.law(GameMotion(solution.T0, solution.R)), problem.simulation.plant, scenario)
-    return reduced_indexes(setup, problem.simulation.plant, result)
+    result = run(problem.setup.law(GameMotion(solution.T0, solution.R)), problem.simulation.plant,
+                 scenario)
+    return kind.indexes(problem, solution, problem.simulation.plant, result)
 
 
 def _line(name: str, label: str, i: dict) -> None:
@@ -61,8 +52,8 @@ def _line(name: str, label: str, i: dict) -> None:
 
 def main() -> None:
     y0 = 0.08 + np.sqrt(0.26**2 - 0.14**2)
-    for name, game in (("ch9_neural_arc_full", "ch9_game_full"),
-                       ("ch9_neural_arc_passive", "ch9_game_passive")):
+    for name, game in (("ch9_neural_arc_full", "ch9_game_arc_full"),
+                       ("ch9_neural_arc_passive", "ch9_game_arc_passive")):
         base = yaml.safe_load((ROOT / "specs" / f"{name}.yaml").read_text())
         variants = [("as specified", base)]
         for label, path, value in (("no adaptation (S = 1e12)", ("network", "S"), 1e12),
@@ -77,7 +68,7 @@ def main() -> None:
         variants.append(("no disturbance", quiet))
         for label, data in variants:
             _line(name, label, neural(data))
-        _line(name, f"game theory ({game})", game_on_the_arc(game, base))
+        _line(name, f"game theory ({game})", game_on_the_arc(game))
 
 
 if __name__ == "__main__":

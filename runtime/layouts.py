@@ -597,6 +597,14 @@ COOPERATIVE_REDUCED = (closed_chain_part(), Part((
           attr="dt", bound="> 0"))))
 
 
+#: The arc of circle of the load path of Sect. 9.8 (required by ``cooperative_neural``,
+#: optional for ``cooperative_game`` and ``cooperative_lpv``, whose path is otherwise the line).
+COOPERATIVE_ARC = (
+    Entry("problem/arc_center", F, (2,), "m", "center of the arc of the load path (Sect. 9.8)"),
+    Entry("problem", F, (), "m", "radius of the arc", attr="arc_radius", bound="> 0"))
+_ARC = Part(COOPERATIVE_ARC, Present("problem/arc_center"))
+
+
 def cooperative_game_parts() -> tuple[Part, ...]:
     """``cooperative_game`` (Sect. 9.5.2): the H∞ game design of Sect. 3.3.1 for the three
     load coordinates, applied by (9.23)."""
@@ -612,7 +620,7 @@ def cooperative_game_parts() -> tuple[Part, ...]:
         Entry("solution", S, (), "", "how γ was obtained", attr="gamma_source"),
         Entry("solution/T0", F, (6, 6), "", "[[I, 0], [T11, T12]] of (9.21), Eq. (3.15)"),
         Entry("solution/R", F, (3, 3), "", "R of u = −R⁻¹BᵀT0x̃ (3.14)"),
-        Entry("solution/K", F, (3, 3), "", "K of (3.15): P of (3.12)"))),
+        Entry("solution/K", F, (3, 3), "", "K of (3.15): P of (3.12)"))), _ARC,
         Part((Entry(w, F, (), "", "relative margin of γ above sqrt(λmax(R))",
                     attr="gamma_margin", bound="> 0"),), AttrIs(w, "gamma_choice", "min")))
 
@@ -622,8 +630,7 @@ def cooperative_neural_parts() -> tuple[Part, ...]:
     neurons (all input weights 1, Sect. 9.8) on the arc path of Sect. 9.8."""
     w = "problem/network"
     return (*COOPERATIVE_REDUCED, Part((
-        Entry("problem/arc_center", F, (2,), "m", "center of the arc of the load path (Sect. 9.8)"),
-        Entry("problem", F, (), "m", "radius of the arc", attr="arc_radius", bound="> 0"),
+        *COOPERATIVE_ARC,
         Entry(f"{w}/Lambda_o", F, (3,), "1/s", "diagonal of Λ_o (9.26)", bound="> 0"),
         Entry(f"{w}/Lambda_f", F, ("n",), "", "diagonal of Λ_f of the filter (9.25)", bound="> 0"),
         Entry(f"{w}/K", F, (9,), "", "diagonal of K = diag[K_0, K_1, K_2] (9.34)", bound="> 0"),
@@ -665,7 +672,7 @@ def cooperative_lpv_parts() -> tuple[Part, ...]:
         *_basis("basis", "M", "φ_i of X(ρ), Eq. (3.32)"),
         Entry("solution/X", F, ("M", 6, 6), "", "X_i of Eq. (3.32), plant coordinates"),
         Entry("solution/state_scaling", F, (6,), "", "diagonal T (x = T x̃) of the balanced "
-              "coordinates", bound="> 0"))))
+              "coordinates", bound="> 0"))), _ARC)
 
 
 def fdi_part(arms: int = 2) -> Part:

@@ -43,54 +43,11 @@ from runtime.errors import ArtifactError, MeasurementError
 from runtime.laws.adaptive import check_region, clip_to_ball, initial_estimate, projection
 from runtime.laws.base import Advance, Measurement
 from runtime.laws.cooperative_control import SingularConfiguration, squeeze_command, squeeze_joint_map
+from runtime.laws.cooperative_path import stored_load_path
 from runtime.laws.cooperative_robust import CooperativeRobustLaw, LoadSpaceModel, jacobian_rate
 from runtime.layouts import LAYOUTS
 from runtime.robots.closed_chain import K, ClosedChain
 from runtime.stored import robot_from_group
-
-
-#: Accepted distance of the arc's end poses from the circle, relative to the radius (the
-#: book's end points [0.1, 0.3] and [0.38, 0.3] m lie 0.77 mm = 0.3 % off its circle).
-ARC_RTOL = 1e-2
-
-
-class ArcPath:
-    """x_o^d(t) of Sect. 9.8: x a quintic from ``start`` to ``end`` in ``duration`` s, y on the
-    circle of ``center`` (m) and ``radius`` (m) (the upper branch, so the y of ``start`` and
-    ``end`` is only checked to lie within :data:`ARC_RTOL`), φ a quintic.
-
-    Calling it returns (pose, rate, acceleration), each shape (3,), as QuinticTrajectory does.
-    """
-
-    def __init__(self, start, end, duration: float, center, radius: float):
-        self.q0, self.qf = np.array(start, float), np.array(end, float)
-        self.center, self.radius, self.duration = np.array(center, float), float(radius), float(duration)
-        if self.q0.shape != (K,) or self.qf.shape != (K,) or self.center.shape != (2,):
-            raise ValueError("arc path: start, end need 3 entries and center 2")
-        if not (self.radius > 0 and self.duration > 0):
-            raise ValueError("arc path: radius and duration must be positive")
-        for name, pose in (("start", self.q0), ("end", self.qf)):
-            gap = abs(np.hypot(*(pose[:2] - self.center)) - self.radius)
-            if gap > ARC_RTOL * self.radius or pose[1] < self.center[1]:
-                raise ValueError(f"arc path: {name} {pose[:2].tolist()} is not on the upper half "
-                                 f"of the circle (off by {gap:.3g} m)")
-
-    def __call__(self, t: float):
-        tau = min(max(t / self.duration, 0.0), 1.0)
-        blend = np.array([10 * tau**3 - 15 * tau**4 + 6 * tau**5,
-                          (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / self.duration,
-                          (60 * tau - 180 * tau**2 + 120 * tau**3) / self.duration**2])
-        if not 0.0 < t / self.duration < 1.0:
-            blend[1:] = 0.0
-        delta = self.qf - self.q0
-        x, xd, xdd = self.q0[0] + blend[0] * delta[0], blend[1] * delta[0], blend[2] * delta[0]
-        u = x - self.center[0]
-        w = np.sqrt(self.radius**2 - u * u)                 # y − c_y on the upper branch
-        yd = -u * xd / w
-        ydd = -(xd * xd + yd * yd + u * xdd) / w
-        phi = self.q0[2] + blend * delta[2]
-        return (np.array([x, self.center[1] + w, phi[0]]), np.array([xd, yd, phi[1]]),
-                np.array([xdd, ydd, phi[2]]))
 
 
 @dataclass(frozen=True)
@@ -223,7 +180,7 @@ class CooperativeNeuralLaw(CooperativeRobustLaw):
     Parameters
     ----------
     chain, passive, path, dt, setpoint, free
-        As ``CooperativeRobustLaw`` (``path`` may be an :class:`ArcPath`); ``setpoint`` is Γ_s^d.
+        As ``CooperativeRobustLaw`` (``path`` may be a ``runtime.laws.cooperative_path.ArcPath``); ``setpoint`` is Γ_s^d.
     gains : NeuralGains
     elbows : tuple of int
         The closed kinematics' branches (for the probe evaluations of the certificate).
@@ -295,9 +252,7 @@ def cooperative_neural_law(artifact: Artifact) -> CooperativeNeuralLaw:
     get = lambda path: layout.array(artifact, path)          # noqa: E731
     attr = lambda path, name: float(layout.attr(artifact, path, name))   # noqa: E731
     try:
-        path = ArcPath(get("problem/path_start"), get("problem/path_end"),
-                       attr("problem", "path_duration"), get("problem/arc_center"),
-                       attr("problem", "arc_radius"))
+        path = stored_load_path(artifact, layout)
         n = "problem/network"
         gains = NeuralGains(get(f"{n}/Lambda_o"), get(f"{n}/Lambda_f"), attr(n, "eta"),
                             attr(n, "rho"), get(f"{n}/K"), attr(n, "S"), attr(n, "M_theta"),

@@ -53,6 +53,7 @@ from runtime.errors import ArtifactError, ExpressionError, MeasurementError
 from runtime.laws.base import Advance, GuardedLaw, Measurement
 from runtime.laws.cooperative_control import (SingularConfiguration, configuration_name,
                                               squeeze_basis, squeeze_command, squeeze_joint_map)
+from runtime.laws.cooperative_path import stored_load_path
 from runtime.laws.game import positive_definite, positive_period
 from runtime.laws.lpv import Region, region_status
 from runtime.layouts import LAYOUTS
@@ -278,8 +279,8 @@ class CooperativeRobustLaw(GuardedLaw):
         The controller's model.
     passive : array_like of bool, shape (n,)
     motion : GameMotion or LPVMotion
-    path : QuinticTrajectory
-        x_o^d(t) (m, m, rad).
+    path : QuinticTrajectory or ArcPath
+        x_o^d(t) (m, m, rad), ``runtime.laws.cooperative_path``.
     dt : float
         Control period (s), the step of the squeeze integral (9.16).
     setpoint, Ki, free : array_like, shape (3 (m − 1),)
@@ -361,15 +362,18 @@ class CooperativeRobustLaw(GuardedLaw):
 # ---------------------------------------------------------------------------- from an artifact
 
 def _common(artifact: Artifact, kind: str):
-    """(chain, passive, path, dt, setpoint, Ki, free) of a cooperative robust artifact."""
+    """(layout, chain, passive, path, dt, setpoint, Ki, free) of a cooperative robust artifact;
+    the path is the straight line or, if stored, the arc (``stored_load_path``)."""
     layout = LAYOUTS[kind]
     layout.check(artifact.root)
     chain = robot_from_group(artifact.root.get("problem/robot"))
     if not isinstance(chain, ClosedChain):
         raise ArtifactError("/problem/robot is not a closed chain")
     get = lambda path: layout.array(artifact, path)          # noqa: E731
-    path = QuinticTrajectory(get("problem/path_start"), get("problem/path_end"),
-                             np.full(K, float(layout.attr(artifact, "problem", "path_duration"))))
+    try:
+        path = stored_load_path(artifact, layout)
+    except ValueError as exc:
+        raise ArtifactError(f"{kind} artifact: {exc}") from None
     return (layout, chain, get("problem/passive"), path, float(layout.attr(artifact, "problem", "dt")),
             get("problem/squeeze_setpoint"), get("problem/Ki"), get("problem/squeeze_free"))
 

@@ -1,7 +1,7 @@
 """Kind ``cooperative_neural``: neural-network adaptive nonlinear H∞ control of two cooperative
 arms with the squeeze-force error in the index (Sect. 9.6, Eqs. 9.24–9.34), fully actuated
 (torque map 9.7) or with passive joints (9.12, squeeze constraints 9.44), on the load path of
-Sect. 9.8 (an arc of circle, ``runtime.laws.cooperative_neural.ArcPath``).
+Sect. 9.8 (an arc of circle, ``runtime.laws.cooperative_path.ArcPath``).
 
 There is nothing to optimize: the design is the gains.  The "solution" is the attenuation
 certificate of the theorem of Sect. 9.6: K_i = P_i + I/(4γ²) with P_i > 0 (item 2, and the
@@ -16,19 +16,17 @@ in the proof) and the skew symmetry of Ṁ̄ − 2C̄.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
 from runtime.artifact import Artifact, Group
-from runtime.laws.cooperative_neural import (ArcPath, CooperativeNeuralLaw, NeuralGains,
-                                             theta_model)
+from runtime.laws.cooperative_neural import CooperativeNeuralLaw, NeuralGains, theta_model
 from runtime.laws.cooperative_robust import load_space_model
 from runtime.layouts import LAYOUTS
 from runtime.robots.closed_chain import K
-from synth.problems.cooperative_reduced import (CHECK_RTOL, SKEW_RTOL,
-                                                ReducedSetup, certify_law, controlled_names,
+from synth.problems.cooperative_reduced import (CHECK_RTOL, SKEW_RTOL, ArcSetup,
+                                                certify_law, controlled_names,
                                                 load_setup, probe_states, read_setup,
                                                 reduced_indexes, skew_residual, store_setup)
 from synth.errors import GammaRangeError
@@ -40,17 +38,6 @@ PROBE_THETA = 0.05
 PROBE_FILTER = 0.01
 #: Probe squeeze error Γ_s^d − Γ_s (N, N, N m) of the law check.
 PROBE_SQUEEZE_ERROR = np.array([0.4, -0.25, 0.02])
-
-
-@dataclass(frozen=True)
-class ArcSetup(ReducedSetup):
-    """The reduced setup with the arc path of Sect. 9.8 (center (m), radius (m))."""
-
-    center: np.ndarray = None
-    radius: float = 0.0
-
-    def path(self) -> ArcPath:
-        return ArcPath(self.start, self.end, self.duration, self.center, self.radius)
 
 
 @dataclass(frozen=True)
@@ -92,10 +79,9 @@ def read_cooperative_neural(spec: Spec) -> CooperativeNeuralProblem:
     if np.any(setup.Ki != 0):
         raise root.error("control.squeeze.Ki must be 0: the neural law's squeeze feedback is "
                          "(rho/eta) of (9.34)", "control", "Ki: [0, 0, 0]")
-    arc = root.section("arc")
-    center = arc.vector("center", 2, unit="m")
-    radius = arc.number("radius", min=0.0, strict_min=True, unit="m")
-    arc.finish()
+    if not isinstance(setup, ArcSetup):
+        raise root.error("no arc: the neural design follows the arc of Sect. 9.8", "arc",
+                         "arc: {center: [x, y], radius: r} (m)")
     net = root.section("network")
     n, size = setup.chain.n, K * (setup.chain.m + 1)
     positive = dict(min=0.0, strict_min=True)
@@ -118,18 +104,6 @@ def read_cooperative_neural(spec: Spec) -> CooperativeNeuralProblem:
     gamma = net.number("gamma", unit="", **positive)
     net.finish()
     root.finish()
-    setup = ArcSetup(**{f.name: getattr(setup, f.name) for f in dataclasses.fields(ReducedSetup)},
-                     center=center, radius=radius)
-    try:
-        path = setup.path()
-        probe_states(setup)
-    except ValueError as exc:
-        raise root.error(str(exc), "arc", "an arc both arms reach through start and end") from None
-    if setup.simulation is not None:
-        pose0 = path(0.0)[0]
-        if np.abs(pose0[:2] - setup.start[:2]).max() > 5e-3:
-            raise root.error(f"the arc starts at {pose0[:2].round(4).tolist()} m, more than 5 mm "
-                             f"from path.start", "path")
     return CooperativeNeuralProblem(setup, gains, theta0, gamma)
 
 
@@ -226,8 +200,6 @@ def store_cooperative_neural(problem: CooperativeNeuralProblem, solution: Neural
                              root: Group) -> None:
     """The setup, the arc, the gains and Θ(0), and γ, γ_min, P."""
     p = store_setup(problem.setup, root)
-    p.items["arc_center"] = problem.setup.center
-    p.attrs["arc_radius"] = float(problem.setup.radius)
     g = problem.gains
     p.items["network"] = Group({name: float(getattr(g, name)) for name in _NETWORK_ATTRS},
                                {**{name: getattr(g, name) for name in _NETWORK_ARRAYS},
@@ -240,10 +212,7 @@ def load_cooperative_neural(artifact: Artifact) -> tuple[CooperativeNeuralProble
     """Problem and solution back from a ``cooperative_neural`` artifact."""
     layout = LAYOUTS["cooperative_neural"]
     layout.check(artifact.root)
-    base = load_setup(artifact, layout)
-    setup = ArcSetup(**{f.name: getattr(base, f.name) for f in dataclasses.fields(ReducedSetup)},
-                     center=layout.array(artifact, "problem/arc_center"),
-                     radius=float(layout.attr(artifact, "problem", "arc_radius")))
+    setup = load_setup(artifact, layout)
     n = "problem/network"
     gains = NeuralGains(**{name: layout.array(artifact, f"{n}/{name}") for name in _NETWORK_ARRAYS},
                         **{name: float(layout.attr(artifact, n, name)) for name in _NETWORK_ATTRS})

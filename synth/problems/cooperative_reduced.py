@@ -2,8 +2,8 @@
 the ``cooperative_game`` and ``cooperative_lpv`` kinds (``synth.methods.cooperative_robust``).
 
 Plain helpers: the spec of the closed chain, its passive joints, the squeeze control
-(9.14)–(9.17), the load path and the simulation with the disturbances of Sect. 9.7.2; the
-certificate of the runtime law on the constrained dynamics; the indexes of Tables 9.2–9.3
+(9.14)–(9.17), the load path (the straight line of Sect. 9.7 or the arc of Sect. 9.8) and
+the simulation with the disturbances of Sect. 9.7.2; the certificate of the runtime law on the constrained dynamics; the indexes of Tables 9.2–9.3
 (L2[x̃] of the load error, E[τ] and E[h_os]); the /problem entries both kinds store.
 
 The law check (:func:`certify_law`).  At path samples, the chain is put on the constraint
@@ -28,6 +28,7 @@ import numpy as np
 from runtime.artifact import Artifact, Group
 from runtime.indexes import l2_error, torque_effort
 from runtime.laws.cooperative_control import SQUEEZE_COMPONENTS, configuration_name
+from runtime.laws.cooperative_path import ArcPath
 from runtime.laws.cooperative_robust import CooperativeRobustLaw, load_space_model
 from runtime.robots.closed_chain import K, ClosedChain
 from runtime.sim import Scenario
@@ -89,6 +90,11 @@ class ReducedSetup:
         """x_o^d(t), the quintic of Sect. 9.7.2."""
         return QuinticTrajectory(self.start, self.end, np.full(K, self.duration))
 
+    @property
+    def load_path_name(self) -> str:
+        """``line`` (Sect. 9.7) or ``arc`` (Sect. 9.8)."""
+        return "line"
+
     def law(self, motion) -> CooperativeRobustLaw:
         """The runtime law with the motion law ``motion`` on the design's chain."""
         return CooperativeRobustLaw(self.chain, self.passive, motion, self.path(), self.dt,
@@ -97,6 +103,33 @@ class ReducedSetup:
     @property
     def configuration(self) -> str:
         return configuration_name(self.chain, self.passive)
+
+
+@dataclass(frozen=True)
+class ArcSetup(ReducedSetup):
+    """The reduced setup with the arc path of Sect. 9.8 (center (m), radius (m))."""
+
+    center: np.ndarray = None
+    radius: float = 0.0
+
+    def path(self) -> ArcPath:
+        """x_o^d(t) on the arc (``runtime.laws.cooperative_path.ArcPath``)."""
+        return ArcPath(self.start, self.end, self.duration, self.center, self.radius)
+
+    @property
+    def load_path_name(self) -> str:
+        return "arc"
+
+
+def on_arc(setup: ReducedSetup, center, radius: float) -> ArcSetup:
+    """``setup`` with its straight line replaced by the arc of ``center``, ``radius``."""
+    fields = {f.name: getattr(setup, f.name) for f in dataclasses.fields(ReducedSetup)}
+    return ArcSetup(**fields, center=np.array(center, float), radius=float(radius))
+
+
+#: Largest accepted distance (m) of the arc's pose at t = 0 from ``path.start`` (where the
+#: simulation starts): the book's x_o(0) lies 0.91 mm off its arc.
+ARC_START_TOL = 5e-3
 
 
 # ---------------------------------------------------------------------- spec
@@ -109,7 +142,8 @@ def _pose(section: Section, key: str) -> np.ndarray:
 
 def read_setup(root: Section) -> ReducedSetup:
     """``kind``, ``name``, ``description``; ``system`` (``load``, ``gravity``), ``passive``,
-    ``control`` (``dt``, ``squeeze``), ``path`` and ``simulation`` (``docs/specs.md``).  The
+    ``control`` (``dt``, ``squeeze``), ``path``, the optional ``arc`` of Sect. 9.8 (then the
+    setup is an :class:`ArcSetup`) and ``simulation`` (``docs/specs.md``).  The
     caller reads its own design section and finishes ``root``."""
     root.string("kind")
     root.string("name")
@@ -128,11 +162,34 @@ def read_setup(root: Section) -> ReducedSetup:
     duration = path.number("duration", min=0.0, strict_min=True, max=1e3, unit="s")
     path.finish()
     setup = ReducedSetup(chain, elbows(), passive, setpoint, Ki, free, dt, start, end, duration)
-    try:
-        path_samples(chain, setup.elbows, start, end, duration, CHECK_SAMPLES)
-    except ValueError as exc:
-        raise root.error(str(exc), "path", "a load path both arms reach") from None
+    if root.has("arc"):
+        setup = _read_arc(root, setup)
+    else:
+        root.raw("arc", None)
+        try:
+            path_samples(chain, setup.elbows, start, end, duration, CHECK_SAMPLES)
+        except ValueError as exc:
+            raise root.error(str(exc), "path", "a load path both arms reach") from None
     return dataclasses.replace(setup, simulation=_read_simulation(root, setup))
+
+
+def _read_arc(root: Section, setup: ReducedSetup) -> ArcSetup:
+    """The optional ``arc`` (``center`` (m), ``radius`` (m)) of Sect. 9.8: the load path runs
+    on it from ``path.start`` to ``path.end``, which must lie on its upper half."""
+    arc = root.section("arc")
+    center = arc.vector("center", 2, unit="m")
+    radius = arc.number("radius", min=0.0, strict_min=True, unit="m")
+    arc.finish()
+    try:
+        setup = on_arc(setup, center, radius)
+        pose0 = setup.path()(0.0)[0]
+        probe_states(setup)
+    except ValueError as exc:
+        raise root.error(str(exc), "arc", "an arc both arms reach through start and end") from None
+    if np.abs(pose0[:2] - setup.start[:2]).max() > ARC_START_TOL:
+        raise root.error(f"the arc starts at {pose0[:2].round(4).tolist()} m, more than "
+                         f"{1e3 * ARC_START_TOL:g} mm from path.start", "path")
+    return setup
 
 
 def _read_simulation(root: Section, setup: ReducedSetup) -> SimulationPlan | None:
@@ -276,7 +333,8 @@ def reduced_indexes(setup: ReducedSetup, plant: ClosedChain, result) -> dict:
 
 
 def store_setup(setup: ReducedSetup, root: Group) -> Group:
-    """The chain, actuation, squeeze control and path under /problem (returned)."""
+    """The chain, actuation, squeeze control and path (with the arc of an :class:`ArcSetup`)
+    under /problem (returned)."""
     p = root.group("problem")
     p.items["robot"] = robot_to_group(setup.chain)
     p.items["elbows"] = np.array(setup.elbows, np.int64)
@@ -285,19 +343,26 @@ def store_setup(setup: ReducedSetup, root: Group) -> Group:
                    squeeze_free=np.array(setup.free, bool), path_start=setup.start,
                    path_end=setup.end)
     p.attrs.update(dt=float(setup.dt), path_duration=float(setup.duration))
+    if isinstance(setup, ArcSetup):
+        p.items["arc_center"] = setup.center
+        p.attrs["arc_radius"] = float(setup.radius)
     return p
 
 
 def load_setup(artifact: Artifact, layout) -> ReducedSetup:
-    """The :class:`ReducedSetup` of an artifact of ``layout`` (checked by the caller), without
-    its simulation."""
+    """The :class:`ReducedSetup` (an :class:`ArcSetup` if the arc is stored) of an artifact of
+    ``layout`` (checked by the caller), without its simulation."""
     get = lambda path: layout.array(artifact, path)          # noqa: E731
-    return ReducedSetup(robot_from_group(artifact.root.get("problem/robot")),
-                        tuple(int(e) for e in get("problem/elbows")), get("problem/passive"),
-                        get("problem/squeeze_setpoint"), get("problem/Ki"),
-                        get("problem/squeeze_free"), float(layout.attr(artifact, "problem", "dt")),
-                        get("problem/path_start"), get("problem/path_end"),
-                        float(layout.attr(artifact, "problem", "path_duration")))
+    setup = ReducedSetup(robot_from_group(artifact.root.get("problem/robot")),
+                         tuple(int(e) for e in get("problem/elbows")), get("problem/passive"),
+                         get("problem/squeeze_setpoint"), get("problem/Ki"),
+                         get("problem/squeeze_free"), float(layout.attr(artifact, "problem", "dt")),
+                         get("problem/path_start"), get("problem/path_end"),
+                         float(layout.attr(artifact, "problem", "path_duration")))
+    if artifact.root.has("problem/arc_center"):
+        setup = on_arc(setup, get("problem/arc_center"),
+                       float(layout.attr(artifact, "problem", "arc_radius")))
+    return setup
 
 
 def controlled_names(setup: ReducedSetup) -> list[str]:

@@ -10,7 +10,8 @@ import yaml
 
 import runtime
 from runtime.errors import ArtifactError
-from runtime.laws.cooperative_neural import ArcPath, CooperativeNeuralLaw
+from runtime.laws.cooperative_neural import CooperativeNeuralLaw
+from runtime.laws.cooperative_path import ArcPath
 from runtime.sim import run
 from synth.errors import GammaRangeError, SpecError
 from synth.kinds import KINDS
