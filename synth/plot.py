@@ -261,9 +261,9 @@ def runs_figure(results: dict, title: str):
 def plot_cooperative(artifact: Artifact, out_dir: Path) -> list[Path]:
     """The Chapter 7 figures an artifact has data for: the capacity of every case along the
     path with its DLCC (as Fig. 7.9) for a ``dlcc`` artifact, and for a simulated
-    ``cooperative_hybrid`` one (or a detector built on it) the load pose against the desired
-    one and the squeeze forces against their set-points, recomputed from the stored run (as
-    Figs. 7.7–7.8)."""
+    ``cooperative_hybrid`` one (or a detector built on it, or a Chapter 9 design) the load
+    pose against the desired one and the squeeze forces against their set-points, recomputed
+    from the stored run (as Figs. 7.7–7.8, 8.3–8.4 and 9.4–9.11, named in the title)."""
     from synth.kinds import KINDS          # the kinds' loaders; plot.py is imported by the CLI only
 
     name = str(artifact.attrs["name"])
@@ -284,44 +284,47 @@ def plot_cooperative(artifact: Artifact, out_dir: Path) -> list[Path]:
         series = {case: load_series(plant, problem.path(), g.items["t"], g.items["q"], g.items["qd"],
                                     g.items["tau"]) for case, g in sorted(_stored_cases(artifact).items())}
         out_dir.mkdir(parents=True, exist_ok=True)
-        written.append(_save(load_figure(series, problem, name), out_dir / f"{name}_load.png"))
+        written.append(_save(load_figure(series, problem, name, load_figure_source(artifact)),
+                             out_dir / f"{name}_load.png"))
     return written
 
 
-def capacity_figure(problem, solution, title: str):
-    """m_o* of every sample against time, one line per case, and the DLCC per case as bars
-    (Fig. 7.9); infinite capacities (no torque needed) are clipped to the top of the axis."""
-    fig, (ax_t, ax_b) = plt.subplots(1, 2, figsize=(12, 4.4), gridspec_kw={"width_ratios": [3, 2]})
-    finite = solution.capacity[np.isfinite(solution.capacity)]
-    top = 1.1 * finite.max() if finite.size else 1.0
-    for c, case in enumerate(problem.cases):
-        times = np.linspace(0.0, case.duration, problem.samples)
-        ax_t.plot(times / case.duration, np.minimum(solution.capacity[c], top),
-                  label=f"{case.name} ({case.duration:g} s)")
-    ax_t.set_xlabel("t / duration")
-    ax_t.set_ylabel("capacity $m_o^*$ (kg)")
-    ax_t.set_ylim(0.0, top)
-    ax_t.grid(True, alpha=0.3)
-    ax_t.legend(fontsize=7, ncol=2)
-    ax_t.set_title("per-sample capacity (7.44)–(7.47)", fontsize=10)
-    names = [f"{c.name}\n{c.duration:g} s" for c in problem.cases]
-    bars = ax_b.bar(range(len(names)), solution.dlcc, color="0.55")
-    for bar, value in zip(bars, solution.dlcc):
-        ax_b.annotate(f"{value:.2f}", (bar.get_x() + bar.get_width() / 2, bar.get_height()),
-                      ha="center", va="bottom", fontsize=8)
-    ax_b.set_xticks(range(len(names)), names, fontsize=7, rotation=45)
-    ax_b.set_ylabel("DLCC (kg)")
-    ax_b.set_title(f"DLCC per configuration, τ_max = {problem.torque_limit:g} N m", fontsize=10)
-    ax_b.grid(True, axis="y", alpha=0.3)
-    fig.suptitle(f"{title}: dynamic load-carrying capacity (Fig. 7.9)", fontsize=11)
-    fig.tight_layout()
-    return fig
+#: The book's figures of the load pose and squeeze forces of the Chapter 9 designs, by (kind,
+#: passive joints, arc of Sect. 9.8): the Sect. 9.8 quasi-LPV and game runs appear in
+#: Tables 9.5–9.6 only.
+_CHAPTER_9_FIGURES = {
+    ("cooperative_lpv", False, False): "Fig. 9.4",
+    ("cooperative_lpv", True, False): "Figs. 9.6, 9.8",
+    ("cooperative_game", False, False): "Fig. 9.5",
+    ("cooperative_game", True, False): "Fig. 9.7",
+    ("cooperative_neural", False, True): "Fig. 9.10",
+    ("cooperative_neural", True, True): "Fig. 9.11",
+    ("cooperative_lpv", False, True): "Sect. 9.8, Table 9.5",
+    ("cooperative_lpv", True, True): "Sect. 9.8, Table 9.6",
+    ("cooperative_game", False, True): "Sect. 9.8, Table 9.5",
+    ("cooperative_game", True, True): "Sect. 9.8, Table 9.6",
+}
 
 
-def load_figure(series: dict, problem, title: str):
+def load_figure_source(artifact: Artifact) -> str:
+    """Where the book shows what :func:`load_figure` draws for a cooperative ``artifact``: by
+    its kind, whether /problem/passive has a passive joint and whether the path is the arc of
+    Sect. 9.8 (/problem/arc_center), the figures (the table of the indexes where the book has
+    no figure), or the chapter alone for a Chapter 9 combination the book does not run."""
+    kind, root = str(artifact.attrs["kind"]), artifact.root
+    if kind == "cooperative_hybrid":
+        return "Figs. 7.7–7.8"
+    if kind == "fdi_cooperative":
+        return "Figs. 8.3, 8.4, 8.6"
+    passive = bool(np.any(root.get("problem/passive")))
+    return _CHAPTER_9_FIGURES.get((kind, passive, root.has("problem/arc_center")), "Chap. 9")
+
+
+def load_figure(series: dict, problem, title: str, source: str):
     """Per case (column): load position x_o, y_o (m) and orientation φ_o (deg) with the desired
     ones (dashed), and the squeeze forces f_x, f_y (N) and torque η (N m) of arm A's block
-    with the set-points of the controlled components (dotted), as Figs. 7.7–7.8."""
+    with the set-points of the controlled components (dotted), as Figs. 7.7–7.8, 8.3–8.4,
+    9.4–9.11; ``source`` (:func:`load_figure_source`) names the book's figure in the title."""
     fig, axes = plt.subplots(3, len(series), figsize=(max(5.5 * len(series), 7.0), 8.5),
                              squeeze=False, sharex="col")
     labels = (("$f_x$ (N)", "fx"), ("$f_y$ (N)", "fy"), (r"$\eta$ (N m)", "eta"))
@@ -352,7 +355,7 @@ def load_figure(series: dict, problem, title: str):
         ax_s.set_xlabel("t (s)")
         for a in (ax_p, ax_a, ax_s):
             a.grid(True, alpha=0.3)
-    fig.suptitle(f"{title}: load pose and squeeze forces (Figs. 7.7–7.8)", fontsize=11)
+    fig.suptitle(f"{title}: load pose and squeeze forces ({source})", fontsize=11)
     fig.tight_layout()
     return fig
 
