@@ -645,7 +645,10 @@ def cooperative_neural_parts() -> tuple[Part, ...]:
         Entry("solution", F, (), "", "certified attenuation level γ", attr="gamma", bound="> 0"),
         Entry("solution", F, (), "", "γ_min = 1/(2 sqrt(min K))", attr="gamma_min", bound="> 0"),
         Entry("solution/P", F, (9,), "", "diagonal of P = K − I/(4γ²) (theorem item 2)",
-              bound="> 0"))),)
+              bound="> 0"))),
+        Part((Entry(f"{w}/boundary_layer", F, (), "m/s, rad/s", "width φ of sat(s/φ) replacing "
+                    "sgn(s) in (9.34), a departure from the book (absent: sgn)", attr="width",
+                    bound="> 0"),), Present(f"{w}/boundary_layer")))
 
 
 def cooperative_lpv_parts() -> tuple[Part, ...]:

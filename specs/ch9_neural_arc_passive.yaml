@@ -16,6 +16,8 @@ description: >
   gamma = 1 certified (gamma_min = 0.81 for min K = 0.38); the initial load pose is the
   book's x_o(0) = [0.10, 0.30, 0] m while the arc passes 0.9 mm below it (the stated end
   points lie 0.77 mm off the stated circle); control period 4 ms, simulation step 2 ms.
+  Departure: sgn(s) of (9.34) is smoothed to sat(s/phi), phi = 1e-3, which removes the
+  control-period chatter of the squeeze forces (docs/results.md).
 system:
   load: table_9_4
   gravity: 0.0               # m/s^2: the UARMs move in a horizontal plane
@@ -45,6 +47,7 @@ network:
   vsc_gain: 2.0
   biases: [-1.5, -1.0, -0.5, 0.0, 0.5, 1.0, 1.5]
   gamma: 1.0
+  boundary_layer: 0.001      # m/s, rad/s: sat(s/phi) for sgn(s) in (9.34), a departure (docs/results.md)
 simulation:
   dt: 0.002                  # s
   duration: 3.0              # s

@@ -17,7 +17,8 @@ s = q_r − B ẋ_o (9.26), the nine networks ζ_k = tanh(W^k x_e + m^k), x_e = 
     τ_v = F_0 + K s + ΞΘ + k(x_e) sgn(s),  F_0 = M_θ q̇_r + C_θ q_r + g_θ          (9.34)
     Θ̇ = Proj[S⁻¹ Ξᵀ s]                                                            (9.33)
 
-with k(x_e) = c ‖[e_o; ė_o]‖ (Sect. 9.8, c = 2).  The motion torque realizes Bᵀ τ_v on the load
+with k(x_e) = c ‖[e_o; ė_o]‖ (Sect. 9.8, c = 2), and optionally sgn(s) replaced by the
+boundary layer sat(s/φ) (:func:`switching`, a stated departure from the book).  The motion torque realizes Bᵀ τ_v on the load
 through the torque map (9.7) or, with passive joints, (9.12) (``motion_torque``): the
 components of τ_v in the null space of Bᵀ are internal forces, so the load sees exactly
 M̄ ẍ_o + C̄ ẋ_o + ḡ = Bᵀ τ_v, i.e. the projected error system Bᵀ(M_θ ṡ + C_θ s + K s + ΞΘ +
@@ -53,7 +54,8 @@ from runtime.stored import robot_from_group
 @dataclass(frozen=True)
 class NeuralGains:
     """Λ_o (3,), Λ_f (n_j,), η, ρ, the diagonal of K (n(m + 1),), S (the matrix S I), the region
-    M, δ of the projection, c of k(x_e) and the network biases m_i (p,), input weights 1."""
+    M, δ of the projection, c of k(x_e), the network biases m_i (p,), input weights 1, and the
+    width φ of an optional boundary layer (:func:`switching`; 0: the book's sgn)."""
 
     Lambda_o: np.ndarray
     Lambda_f: np.ndarray
@@ -65,6 +67,7 @@ class NeuralGains:
     delta: float
     vsc_gain: float
     biases: np.ndarray
+    boundary_layer: float = 0.0
 
     def __post_init__(self):
         for name in ("Lambda_o", "Lambda_f", "K", "biases"):
@@ -82,6 +85,8 @@ class NeuralGains:
         check_region(self.M_theta, self.delta)
         if not (np.isfinite(self.vsc_gain) and self.vsc_gain >= 0):
             raise ValueError("vsc_gain must be finite and >= 0")
+        if not (np.isfinite(self.boundary_layer) and self.boundary_layer >= 0):
+            raise ValueError("boundary_layer must be finite and >= 0")
 
 
 @dataclass(frozen=True)
@@ -133,6 +138,16 @@ def features(biases: np.ndarray, x_e: np.ndarray, networks: int) -> np.ndarray:
     return np.tile(np.tanh(x_e.sum() + biases), (networks, 1))
 
 
+def switching(s: np.ndarray, width: float) -> np.ndarray:
+    """sgn(s) of the term k(x_e) sgn(s) of (9.34) for ``width`` 0; otherwise sat(s/φ), φ =
+    ``width``, the boundary layer that is this project's departure from (9.34): inside
+    |s_i| < φ the term is linear, so the discrete-time law no longer switches between ±k every
+    control period (``docs/results.md``, the squeeze chatter of Sect. 9.8)."""
+    if width == 0.0:
+        return np.sign(s)
+    return np.clip(s / width, -1.0, 1.0)
+
+
 def neural_terms(gains: NeuralGains, tm: ThetaModel, model: LoadSpaceModel, desired,
                  theta: np.ndarray, e_f: np.ndarray, squeeze_joint: np.ndarray) -> NeuralTerms:
     """The law (9.25)–(9.34) at one state (module docstring); ``squeeze_joint`` is
@@ -151,7 +166,7 @@ def neural_terms(gains: NeuralGains, tm: ThetaModel, model: LoadSpaceModel, desi
     zeta = features(gains.biases, np.concatenate([model.pose, model.rate, q_r, q_r_dot]), size)
     net = np.sum(zeta * theta.reshape(zeta.shape), axis=1)                        # ΞΘ (9.29)
     bound = gains.vsc_gain * np.sqrt(e_o @ e_o + e_o_dot @ e_o_dot)
-    tau_v = F0 + gains.K * s + net + bound * np.sign(s)                          # (9.34)
+    tau_v = F0 + gains.K * s + net + bound * switching(s, gains.boundary_layer)  # (9.34)
     phi = (zeta * s[:, None]).ravel() / gains.S                                   # S⁻¹Ξᵀs
     theta_rate = projection(theta, phi, gains.M_theta, gains.delta)              # (9.33)
     return NeuralTerms(tau_v, s, q_r, q_r_dot, theta_rate, filter_rate, squeeze_force,
@@ -256,7 +271,9 @@ def cooperative_neural_law(artifact: Artifact) -> CooperativeNeuralLaw:
         n = "problem/network"
         gains = NeuralGains(get(f"{n}/Lambda_o"), get(f"{n}/Lambda_f"), attr(n, "eta"),
                             attr(n, "rho"), get(f"{n}/K"), attr(n, "S"), attr(n, "M_theta"),
-                            attr(n, "delta"), attr(n, "vsc_gain"), get(f"{n}/biases"))
+                            attr(n, "delta"), attr(n, "vsc_gain"), get(f"{n}/biases"),
+                            attr(f"{n}/boundary_layer", "width")
+                            if artifact.root.has(f"{n}/boundary_layer") else 0.0)
         return CooperativeNeuralLaw(chain, get("problem/passive"), path, attr("problem", "dt"),
                                     get("problem/squeeze_setpoint"), get("problem/squeeze_free"),
                                     gains, tuple(int(e) for e in get("problem/elbows")),

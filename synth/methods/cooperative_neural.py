@@ -73,7 +73,7 @@ def read_cooperative_neural(spec: Spec) -> CooperativeNeuralProblem:
     ``synth.problems.cooperative_reduced`` (with K_i = 0: the squeeze feedback is ρ/η), ``arc``
     (``center``, ``radius``) and ``network`` (``Lambda_o``, ``Lambda_f``, ``eta``, ``rho``,
     ``K``, ``S``, ``M_theta``, ``delta``, ``vsc_gain``, ``biases``, optional ``theta0``,
-    ``gamma``)."""
+    ``gamma``, optional ``boundary_layer``)."""
     root = spec.root
     setup = read_setup(root)
     if np.any(setup.Ki != 0):
@@ -94,7 +94,8 @@ def read_cooperative_neural(spec: Spec) -> CooperativeNeuralProblem:
                   M_theta=net.number("M_theta", **positive),
                   delta=net.number("delta", **positive),
                   vsc_gain=net.number("vsc_gain", 2.0, min=0.0),
-                  biases=net.vector("biases", None))
+                  biases=net.vector("biases", None),
+                  boundary_layer=net.number("boundary_layer", 0.0, min=0.0, unit="m/s, rad/s"))
     gains = NeuralGains(**values)
     neurons = gains.biases.size
     theta0 = net.vector("theta0", size * neurons, np.zeros(size * neurons))
@@ -198,12 +199,15 @@ _NETWORK_ATTRS = ("eta", "rho", "S", "M_theta", "delta", "vsc_gain")
 
 def store_cooperative_neural(problem: CooperativeNeuralProblem, solution: NeuralCertificate,
                              root: Group) -> None:
-    """The setup, the arc, the gains and Θ(0), and γ, γ_min, P."""
+    """The setup, the arc, the gains and Θ(0) (the boundary layer if there is one), and γ,
+    γ_min, P."""
     p = store_setup(problem.setup, root)
     g = problem.gains
     p.items["network"] = Group({name: float(getattr(g, name)) for name in _NETWORK_ATTRS},
                                {**{name: getattr(g, name) for name in _NETWORK_ARRAYS},
                                 "theta0": problem.theta0})
+    if g.boundary_layer > 0:
+        p.items["network"].items["boundary_layer"] = Group({"width": float(g.boundary_layer)})
     root.items["solution"] = Group({"gamma": solution.gamma, "gamma_min": solution.gamma_min},
                                    {"P": solution.P})
 
@@ -214,8 +218,11 @@ def load_cooperative_neural(artifact: Artifact) -> tuple[CooperativeNeuralProble
     layout.check(artifact.root)
     setup = load_setup(artifact, layout)
     n = "problem/network"
+    layer = f"{n}/boundary_layer"
     gains = NeuralGains(**{name: layout.array(artifact, f"{n}/{name}") for name in _NETWORK_ARRAYS},
-                        **{name: float(layout.attr(artifact, n, name)) for name in _NETWORK_ATTRS})
+                        **{name: float(layout.attr(artifact, n, name)) for name in _NETWORK_ATTRS},
+                        boundary_layer=float(layout.attr(artifact, layer, "width"))
+                        if artifact.root.has(layer) else 0.0)
     solution = NeuralCertificate(float(layout.attr(artifact, "solution", "gamma")),
                                  float(layout.attr(artifact, "solution", "gamma_min")),
                                  layout.array(artifact, "solution/P"))

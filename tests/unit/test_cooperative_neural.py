@@ -52,12 +52,14 @@ def test_torques_give_the_commanded_load_acceleration(data):
         assert np.all(terms.total[problem.setup.passive] == 0.0)
 
 
-def test_update_law_and_filter_against_an_independent_evaluation():
+@pytest.mark.parametrize("width", [0.0, 0.004], ids=["sgn", "boundary_layer"])
+def test_update_law_and_filter_against_an_independent_evaluation(width):
     """(9.33), (9.25) and s of (9.26) rebuilt from scratch: Ξ as the explicit 9 × 63 block
     matrix of ζ_k = tanh(Σ x_e + m_i), D_blkᵀ from the arms' Jacobians, E from h_os's
     definition, and s = B(Λ_o e_o + ė_o) − η E_2 e_f (the second form of (9.26)); inside the
-    region and on its boundary (the projection's second branch)."""
-    problem = read(with_changes(FULL, (("simulation",), None)))
+    region and on its boundary (the projection's second branch); the book's sgn(s) and the
+    boundary layer sat(s/φ) (φ = 4e-3 puts some of this state's |s_i| inside the layer)."""
+    problem = read(with_changes(FULL, (("simulation",), None), (("network", "boundary_layer"), width)))
     law, chain, g = problem.law(), problem.setup.chain, problem.gains
     rng = np.random.default_rng(7)
     t = 1.2
@@ -104,7 +106,11 @@ def test_update_law_and_filter_against_an_independent_evaluation():
             F0[r] = arm.friction_torque(qdi) + arm.gravity_torque(qi)
         F0 += M @ out.q_r_dot + C @ out.q_r
         bound = g.vsc_gain * np.sqrt(e_o @ e_o + de_o @ de_o)
-        tau_v = F0 + g.K * s_ref + Xi @ theta + bound * np.sign(s_ref)
+        inside = np.abs(s_ref) < width
+        if width:
+            assert 0 < inside.sum() < 9
+        switch = np.where(inside, s_ref / (width or 1.0), np.sign(s_ref))
+        tau_v = F0 + g.K * s_ref + Xi @ theta + bound * switch
         assert np.abs(out.tau_v - tau_v).max() < 1e-12 * max(1.0, np.abs(tau_v).max())
 
 
@@ -183,3 +189,16 @@ def test_artifact_law_equals_the_designed_law_and_forgeries_are_refused(tmp_path
     forged = rewritten(path, tmp_path, set_item("problem/arc_center", np.array([0.24, 0.5])))
     with pytest.raises(ArtifactError, match="not on the upper half"):
         runtime.load(forged, allow_unverified=True)
+
+
+def test_the_boundary_layer_is_stored_and_old_artifacts_keep_the_sgn(tmp_path):
+    """The spec's φ reaches the runtime law through the artifact; an artifact without it (as
+    those built before the option) runs the book's sgn(s)."""
+    assert read(FULL).gains.boundary_layer == 1e-3
+    path = built(with_changes(SMALL_NEURAL, (("network", "boundary_layer"), 2.5e-3)), tmp_path)
+    assert runtime.load(path).gains.boundary_layer == 2.5e-3
+    assert KINDS["cooperative_neural"].load(runtime.read_artifact(path))[0].gains.boundary_layer == 2.5e-3
+    def without(root):
+        del root.get("problem/network").items["boundary_layer"]
+    old = runtime.load(rewritten(path, tmp_path, without), allow_unverified=True)
+    assert old.gains.boundary_layer == 0.0
