@@ -47,7 +47,7 @@ from runtime.artifact import Artifact
 from runtime.errors import ArtifactError, MeasurementError
 from runtime.laws.base import Advance, GuardedLaw, Measurement
 from runtime.layouts import LAYOUTS
-from runtime.robots.closed_chain import K, ClosedChain
+from runtime.robots.closed_chain import K, ChainSample, ClosedChain
 from runtime.stored import robot_from_group
 from runtime.trajectory import QuinticTrajectory
 
@@ -67,6 +67,59 @@ def configuration_name(chain: ClosedChain, passive: np.ndarray) -> str:
     (joints 2 and 3 of arm A and 1 of arm B passive: ``APP_PAA``)."""
     return "_".join("".join("P" if passive[j] else "A" for j in range(s.start, s.stop))
                     for s in chain.slices)
+
+
+@dataclass(frozen=True)
+class SqueezeMeasurement:
+    """The start of a control period of the squeeze-controlled laws (Sects. 7.3, 8.3, 9.4,
+    9.6): the chain ``sample`` at the measured (q, q̇) with the torque applied over the last
+    period and the squeeze Γ_s = ``measured`` it gives (Eq. 7.6, module docstring)."""
+
+    sample: ChainSample
+    measured: np.ndarray
+
+
+def measure_squeeze(chain: ClosedChain, q, qd, applied) -> SqueezeMeasurement:
+    """:class:`SqueezeMeasurement` at (q, q̇) with the torque ``applied`` (the kinematics and
+    the constrained dynamics once per period)."""
+    sample = chain.sample(q, qd, applied)
+    return SqueezeMeasurement(sample, chain.measured_squeeze(sample))
+
+
+class SqueezeIntegralLaw(GuardedLaw):
+    """What the laws with the integral squeeze control γ_sc = Γ_sc^d + K_i ∫ (Γ_sc^d − Γ_sc) dt
+    (Eqs. 7.39, 8.26, 9.16) share: the state [∫ (Γ_s^d − Γ_s) dt on the controlled components,
+    shape (k (m − 1),); the torque applied over the last period, shape (n,)], both zero at the
+    start, and the head of each period (:meth:`squeeze_head`).  Subclasses set ``chain``,
+    ``setpoint`` (Γ_s^d), ``free`` (the components not integrated) and ``dt`` (s)."""
+
+    stateful = True
+
+    def initial_state(self):
+        """The squeeze integral and the last applied torque, both zero."""
+        return np.zeros(self.free.size + self.chain.n)
+
+    def commit(self, state) -> None:
+        self._state = state
+
+    @property
+    def applied(self) -> np.ndarray:
+        """The torque applied over the last period (N m, shape (n,))."""
+        return self._state[self.free.size:]
+
+    def squeeze_head(self, q, qd, tau=None) -> tuple[SqueezeMeasurement, np.ndarray]:
+        """(Γ_s measured at (q, q̇) with the torque ``tau`` (default :attr:`applied`), the
+        integral advanced by one period of forward Euler on the controlled components)."""
+        measurement = measure_squeeze(self.chain, q, qd, self.applied if tau is None else tau)
+        error = np.where(self.free, 0.0, self.setpoint - measurement.measured)
+        return measurement, self._state[:self.free.size] + self.dt * error
+
+    @property
+    def status_names(self) -> tuple[str, ...]:
+        """The logged measured squeeze Γ_s: ``squeeze_fx``, ``squeeze_fy``, ``squeeze_eta``
+        (arm 1's block; ``squeeze2_fx``… for the next blocks of more than two arms)."""
+        return tuple(f"squeeze{'' if b == 0 else b + 1}_{c}" for b in range(self.chain.m - 1)
+                     for c in SQUEEZE_COMPONENTS)
 
 
 @dataclass(frozen=True)
@@ -205,7 +258,7 @@ class HybridTerms:
         return self.motion + self.gravity + self.squeeze
 
 
-class HybridCooperativeLaw(GuardedLaw):
+class HybridCooperativeLaw(SqueezeIntegralLaw):
     """The hybrid control (HBC) of Sect. 7.3 as a :class:`~runtime.laws.base.Controller`.
 
     Parameters
@@ -227,8 +280,6 @@ class HybridCooperativeLaw(GuardedLaw):
     free : array_like of bool, shape (k (m − 1),)
         The n_p squeeze components solved from (7.37); all of them when n_a = k.
     """
-
-    stateful = True
 
     def __init__(self, chain: ClosedChain, passive, Kp, Kv, path: QuinticTrajectory, dt: float,
                  setpoint, Ki, free):
@@ -304,36 +355,18 @@ class HybridCooperativeLaw(GuardedLaw):
 
     # ------------------------------------------------------------------ the guarded step
 
-    def initial_state(self):
-        """The squeeze integral of (7.39) and the last applied torque, both zero."""
-        return np.zeros(self.free.size + self.chain.n)
-
-    def commit(self, state) -> None:
-        self._state = state
-
     def advance(self, t: float, m: Measurement) -> Advance:
         """τ = [τ_M + τ_g + τ_s at the active joints; 0 at the passive ones]."""
-        size = self.free.size
-        integral, applied = self._state[:size], self._state[size:]
-        controlled = self._controlled
-        sample = self.chain.sample(m.q, m.qd, applied)          # the kinematics, once per step
-        measured = self.chain.measured_squeeze(sample)
-        integral = integral + self.dt * np.where(controlled, self.setpoint - measured, 0.0)
-        gamma_c = (self.setpoint + self.Ki * integral)[controlled]              # Eq. (7.39)
+        head, integral = self.squeeze_head(m.q, m.qd)
+        gamma_c = (self.setpoint + self.Ki * integral)[self._controlled]        # Eq. (7.39)
         position, velocity, _ = self.path(t)
+        sample = head.sample
         try:
             u = self._terms(m.q, sample.jacobians, sample.poses, sample.rates,
                             (position, velocity), gamma_c).total
         except SingularConfiguration as exc:
             raise MeasurementError(str(exc)) from None
-        return Advance(u, np.concatenate([integral, u]), dict(zip(self.status_names, measured)))
-
-    @property
-    def status_names(self) -> tuple[str, ...]:
-        """The logged measured squeeze Γ_s: ``squeeze_fx``, ``squeeze_fy``, ``squeeze_eta``
-        (arm 1's block; ``squeeze2_fx``… for the next blocks of more than two arms)."""
-        return tuple(f"squeeze{'' if b == 0 else b + 1}_{c}" for b in range(self.chain.m - 1)
-                     for c in SQUEEZE_COMPONENTS)
+        return Advance(u, np.concatenate([integral, u]), dict(zip(self.status_names, head.measured)))
 
 
 # ---------------------------------------------------------------------------- from an artifact

@@ -43,7 +43,8 @@ from runtime.artifact import Artifact
 from runtime.errors import ArtifactError, MeasurementError
 from runtime.laws.adaptive import check_region, clip_to_ball, initial_estimate, projection
 from runtime.laws.base import Advance, Measurement
-from runtime.laws.cooperative_control import SingularConfiguration, squeeze_command, squeeze_joint_map
+from runtime.laws.cooperative_control import (SingularConfiguration, measure_squeeze,
+                                              squeeze_command, squeeze_joint_map)
 from runtime.laws.cooperative_path import stored_load_path
 from runtime.laws.cooperative_robust import CooperativeRobustLaw, LoadSpaceModel, jacobian_rate
 from runtime.layouts import LAYOUTS
@@ -237,24 +238,28 @@ class CooperativeNeuralLaw(CooperativeRobustLaw):
         return (self.setpoint + self.gains.rho / self.gains.eta * squeeze_error)[~self.free]
 
     def initial_state(self):
+        """[Θ(0); e_f = 0; no torque applied yet] (no squeeze integral: K_i = 0)."""
         return np.concatenate([self.theta0, np.zeros(2 * self.chain.n)])
+
+    @property
+    def applied(self) -> np.ndarray:
+        return self._state[self.theta0.size + self.chain.n:]
 
     def advance(self, t: float, m: Measurement) -> Advance:
         n, p = self.chain.n, self.theta0.size
-        theta, e_f, applied = self._state[:p], self._state[p:p + n], self._state[p + n:]
+        theta, e_f = self._state[:p], self._state[p:p + n]
         try:
-            sample = self.chain.sample(m.q, m.qd, applied)
-            measured = self.chain.measured_squeeze(sample)
-            error = self.setpoint - measured
+            head = measure_squeeze(self.chain, m.q, m.qd, self.applied)
+            error = self.setpoint - head.measured
             motion = self.bind(theta, e_f, error)
-            terms = self.terms(t, m.q, m.qd, self.squeeze_setpoint(error), sample)
+            terms = self.terms(t, m.q, m.qd, self.squeeze_setpoint(error), head.sample)
         except (SingularConfiguration, np.linalg.LinAlgError, ValueError) as exc:
             raise MeasurementError(str(exc)) from None
         out = motion.last
         theta = clip_to_ball(theta + self.dt * out.theta_rate, self.gains.M_theta + self.gains.delta)
         e_f = e_f + self.dt * out.filter_rate
         u = terms.total
-        return Advance(u, np.concatenate([theta, e_f, u]), dict(zip(self.status_names, measured)))
+        return Advance(u, np.concatenate([theta, e_f, u]), dict(zip(self.status_names, head.measured)))
 
 
 def cooperative_neural_law(artifact: Artifact) -> CooperativeNeuralLaw:

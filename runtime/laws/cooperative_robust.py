@@ -50,9 +50,10 @@ import numpy as np
 
 from runtime.artifact import Artifact
 from runtime.errors import ArtifactError, ExpressionError, MeasurementError
-from runtime.laws.base import Advance, GuardedLaw, Measurement
-from runtime.laws.cooperative_control import (SingularConfiguration, configuration_name,
-                                              squeeze_basis, squeeze_command, squeeze_joint_map)
+from runtime.laws.base import Advance, Measurement
+from runtime.laws.cooperative_control import (SingularConfiguration, SqueezeIntegralLaw,
+                                              configuration_name, squeeze_basis, squeeze_command,
+                                              squeeze_joint_map)
 from runtime.laws.cooperative_path import stored_load_path
 from runtime.laws.game import positive_definite, positive_period
 from runtime.laws.lpv import Region, region_status
@@ -270,7 +271,7 @@ class RobustTerms:
         return self.motion + self.squeeze
 
 
-class CooperativeRobustLaw(GuardedLaw):
+class CooperativeRobustLaw(SqueezeIntegralLaw):
     """τ = τ_mg + τ_s of Sect. 9.4 with a robust motion law (module docstring).
 
     Parameters
@@ -287,8 +288,6 @@ class CooperativeRobustLaw(GuardedLaw):
         Γ_sc^d (N, N, N m), the diagonal of K_i (1/s), and the n_p components solved from the
         passive joints' constraints (9.15).
     """
-
-    stateful = True
 
     def __init__(self, chain: ClosedChain, passive, motion, path: QuinticTrajectory, dt: float,
                  setpoint, Ki, free):
@@ -329,34 +328,16 @@ class CooperativeRobustLaw(GuardedLaw):
         squeeze = np.where(self.passive, 0.0, joint_map @ gamma)                 # (9.15), (9.17)
         return RobustTerms(motion, squeeze, gamma, wrench, accel, status)
 
-    def initial_state(self):
-        """The squeeze integral of (9.16) and the last applied torque, both zero."""
-        return np.zeros(self.free.size + self.chain.n)
-
-    def commit(self, state) -> None:
-        self._state = state
-
     def advance(self, t: float, m: Measurement) -> Advance:
-        size = self.free.size
-        integral, applied = self._state[:size], self._state[size:]
-        controlled = ~self.free
-        sample = self.chain.sample(m.q, m.qd, applied)          # the kinematics, once per step
-        measured = self.chain.measured_squeeze(sample)
-        integral = integral + self.dt * np.where(controlled, self.setpoint - measured, 0.0)
-        gamma_c = (self.setpoint + self.Ki * integral)[controlled]               # (9.16)
+        head, integral = self.squeeze_head(m.q, m.qd)
+        gamma_c = (self.setpoint + self.Ki * integral)[~self.free]               # (9.16)
         try:
-            terms = self.terms(t, m.q, m.qd, gamma_c, sample)
+            terms = self.terms(t, m.q, m.qd, gamma_c, head.sample)
         except (SingularConfiguration, np.linalg.LinAlgError, ExpressionError) as exc:
             raise MeasurementError(str(exc)) from None
         u = terms.total
-        status = dict(zip(self.status_names, measured), **terms.status)
+        status = dict(zip(self.status_names, head.measured), **terms.status)
         return Advance(u, np.concatenate([integral, u]), status)
-
-    @property
-    def status_names(self) -> tuple[str, ...]:
-        """The logged measured squeeze Γ_s: ``squeeze_fx``, ``squeeze_fy``, ``squeeze_eta``."""
-        return tuple(f"squeeze{'' if b == 0 else b + 1}_{c}" for b in range(self.chain.m - 1)
-                     for c in ("fx", "fy", "eta"))
 
 
 # ---------------------------------------------------------------------------- from an artifact

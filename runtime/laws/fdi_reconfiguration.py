@@ -87,18 +87,15 @@ class LockedJointLaw(HybridCooperativeLaw):
             raise ValueError(f"locked must be a boolean mask of shape ({chain.n},) with a joint")
 
     def advance(self, t: float, m: Measurement) -> Advance:
-        size = self.free.size
-        integral, applied = self._state[:size], self._state[size:]
         qd = np.where(self.locked, 0.0, m.qd)
-        holding = self.chain.constrained_dynamics(m.q, qd, applied, self.locked).holding
-        sample = self.chain.sample(m.q, qd, applied + holding)
-        measured = self.chain.measured_squeeze(sample)
-        integral = integral + self.dt * (self.setpoint - measured)
+        holding = self.chain.constrained_dynamics(m.q, qd, self.applied, self.locked).holding
+        head, integral = self.squeeze_head(m.q, qd, self.applied + holding)
+        sample = head.sample
         position, velocity, _ = self.path(t)
         terms = self._terms(m.q, sample.jacobians, sample.poses, sample.rates,
                             (position, velocity), self.setpoint + self.Ki * integral)
         u = np.where(self.locked, 0.0, terms.total)
-        return Advance(u, np.concatenate([integral, u]), dict(zip(self.status_names, measured)))
+        return Advance(u, np.concatenate([integral, u]), dict(zip(self.status_names, head.measured)))
 
 
 def reachable_pose(chain: ClosedChain, q, locked, target) -> np.ndarray:
