@@ -45,11 +45,9 @@ from runtime.laws.adaptive import check_region, clip_to_ball, initial_estimate, 
 from runtime.laws.base import Advance, Measurement
 from runtime.laws.cooperative_control import (SingularConfiguration, measure_squeeze,
                                               squeeze_command, squeeze_joint_map)
-from runtime.laws.cooperative_path import stored_load_path
-from runtime.laws.cooperative_robust import CooperativeRobustLaw, LoadSpaceModel, jacobian_rate
-from runtime.layouts import LAYOUTS
+from runtime.laws.cooperative_robust import (CooperativeRobustLaw, LoadSpaceModel, jacobian_rate,
+                                             stored_setup)
 from runtime.robots.closed_chain import K, ClosedChain
-from runtime.stored import robot_from_group
 
 
 @dataclass(frozen=True)
@@ -264,24 +262,18 @@ class CooperativeNeuralLaw(CooperativeRobustLaw):
 
 def cooperative_neural_law(artifact: Artifact) -> CooperativeNeuralLaw:
     """The law of a ``cooperative_neural`` artifact; ArtifactError if its values are off."""
-    layout = LAYOUTS["cooperative_neural"]
-    layout.check(artifact.root)
-    chain = robot_from_group(artifact.root.get("problem/robot"))
-    if not isinstance(chain, ClosedChain):
-        raise ArtifactError("/problem/robot is not a closed chain")
-    get = lambda path: layout.array(artifact, path)          # noqa: E731
-    attr = lambda path, name: float(layout.attr(artifact, path, name))   # noqa: E731
+    stored = stored_setup(artifact, "cooperative_neural")
+    get = lambda path: stored.layout.array(artifact, path)          # noqa: E731
+    attr = lambda path, name: float(stored.layout.attr(artifact, path, name))   # noqa: E731
+    n = "problem/network"
     try:
-        path = stored_load_path(artifact, layout)
-        n = "problem/network"
         gains = NeuralGains(get(f"{n}/Lambda_o"), get(f"{n}/Lambda_f"), attr(n, "eta"),
                             attr(n, "rho"), get(f"{n}/K"), attr(n, "S"), attr(n, "M_theta"),
                             attr(n, "delta"), attr(n, "vsc_gain"), get(f"{n}/biases"),
                             attr(f"{n}/boundary_layer", "width")
                             if artifact.root.has(f"{n}/boundary_layer") else 0.0)
-        return CooperativeNeuralLaw(chain, get("problem/passive"), path, attr("problem", "dt"),
-                                    get("problem/squeeze_setpoint"), get("problem/squeeze_free"),
-                                    gains, tuple(int(e) for e in get("problem/elbows")),
+        return CooperativeNeuralLaw(stored.chain, stored.passive, stored.path, stored.dt,
+                                    stored.setpoint, stored.free, gains, stored.elbows,
                                     get(f"{n}/theta0"))
     except ValueError as exc:
         raise ArtifactError(f"cooperative_neural artifact: {exc}") from None

@@ -342,9 +342,31 @@ class CooperativeRobustLaw(SqueezeIntegralLaw):
 
 # ---------------------------------------------------------------------------- from an artifact
 
-def _common(artifact: Artifact, kind: str):
-    """(layout, chain, passive, path, dt, setpoint, Ki, free) of a cooperative robust artifact;
-    the path is the straight line or, if stored, the arc (``stored_load_path``)."""
+@dataclass(frozen=True)
+class StoredSetup:
+    """What the Chapter 9 artifacts (``cooperative_game``, ``cooperative_lpv``,
+    ``cooperative_neural``) store of the chain, actuation, squeeze control and load path
+    (``synth.problems.cooperative_reduced.store_setup``), read back for their law."""
+
+    layout: object
+    chain: ClosedChain
+    passive: np.ndarray
+    path: object
+    dt: float
+    setpoint: np.ndarray
+    Ki: np.ndarray
+    free: np.ndarray
+    elbows: tuple
+
+    def law(self, motion) -> CooperativeRobustLaw:
+        """The robust law with the motion law ``motion``."""
+        return CooperativeRobustLaw(self.chain, self.passive, motion, self.path, self.dt,
+                                    self.setpoint, self.Ki, self.free)
+
+
+def stored_setup(artifact: Artifact, kind: str) -> StoredSetup:
+    """The :class:`StoredSetup` of an artifact of ``kind`` (its layout checked); the path is
+    the straight line or, if stored, the arc (``stored_load_path``).  ArtifactError if off."""
     layout = LAYOUTS[kind]
     layout.check(artifact.root)
     chain = robot_from_group(artifact.root.get("problem/robot"))
@@ -355,23 +377,26 @@ def _common(artifact: Artifact, kind: str):
         path = stored_load_path(artifact, layout)
     except ValueError as exc:
         raise ArtifactError(f"{kind} artifact: {exc}") from None
-    return (layout, chain, get("problem/passive"), path, float(layout.attr(artifact, "problem", "dt")),
-            get("problem/squeeze_setpoint"), get("problem/Ki"), get("problem/squeeze_free"))
+    return StoredSetup(layout, chain, get("problem/passive"), path,
+                       float(layout.attr(artifact, "problem", "dt")), get("problem/squeeze_setpoint"),
+                       get("problem/Ki"), get("problem/squeeze_free"),
+                       tuple(int(e) for e in get("problem/elbows")))
 
 
 def cooperative_game_law(artifact: Artifact) -> CooperativeRobustLaw:
     """The law of a ``cooperative_game`` artifact; ArtifactError if its values are off."""
-    layout, chain, passive, path, dt, setpoint, Ki, free = _common(artifact, "cooperative_game")
+    stored = stored_setup(artifact, "cooperative_game")
+    get = lambda path: stored.layout.array(artifact, path)          # noqa: E731
     try:
-        motion = GameMotion(layout.array(artifact, "solution/T0"), layout.array(artifact, "solution/R"))
-        return CooperativeRobustLaw(chain, passive, motion, path, dt, setpoint, Ki, free)
+        return stored.law(GameMotion(get("solution/T0"), get("solution/R")))
     except ValueError as exc:
         raise ArtifactError(f"cooperative_game artifact: {exc}") from None
 
 
 def cooperative_lpv_law(artifact: Artifact) -> CooperativeRobustLaw:
     """The law of a ``cooperative_lpv`` artifact; ArtifactError if its values are off."""
-    layout, chain, passive, path, dt, setpoint, Ki, free = _common(artifact, "cooperative_lpv")
+    stored = stored_setup(artifact, "cooperative_lpv")
+    layout = stored.layout
     names = tuple(layout.strings(artifact, "problem/rho_names"))
     texts = layout.strings(artifact, "solution/basis")
     grads = layout.strings(artifact, "solution/basis_grad")
@@ -382,8 +407,7 @@ def cooperative_lpv_law(artifact: Artifact) -> CooperativeRobustLaw:
     region = Region(names, grid.min(axis=0), grid.max(axis=0), rates[:, 0], rates[:, 1], True)
     try:
         basis = ExpressionBasis(texts, names, [grads[i * K:(i + 1) * K] for i in range(len(texts))])
-        motion = LPVMotion(basis, layout.array(artifact, "solution/X"),
-                           layout.array(artifact, "solution/state_scaling"), region)
-        return CooperativeRobustLaw(chain, passive, motion, path, dt, setpoint, Ki, free)
+        return stored.law(LPVMotion(basis, layout.array(artifact, "solution/X"),
+                                    layout.array(artifact, "solution/state_scaling"), region))
     except (ValueError, ExpressionError) as exc:
         raise ArtifactError(f"cooperative_lpv artifact: {exc}") from None
