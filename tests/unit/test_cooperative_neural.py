@@ -15,6 +15,7 @@ from runtime.laws.cooperative_path import ArcPath
 from runtime.sim import run
 from synth.errors import GammaRangeError, SpecError
 from synth.kinds import KINDS
+from synth.problems.cooperative_hybrid import load_series
 from tests.unit.kind_spec_helpers import built, read, rewritten, set_item, with_changes
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -202,3 +203,35 @@ def test_the_boundary_layer_is_stored_and_old_artifacts_keep_the_sgn(tmp_path):
         del root.get("problem/network").items["boundary_layer"]
     old = runtime.load(rewritten(path, tmp_path, without), allow_unverified=True)
     assert old.gains.boundary_layer == 0.0
+
+
+def _fast_squeeze(data):
+    """(RMS of the fast part of arm A's [f_x, f_y] over 0.1 s on, fraction of control periods
+    in which the period-to-period change of f_x flips sign) of a run, from the plant's squeeze
+    recomputed by the constrained dynamics (``load_series``)."""
+    problem = read(data)
+    plant = problem.simulation.plant
+    (_, scenario), = problem.simulation.cases
+    result = run(problem.law(), plant, scenario)
+    series = load_series(plant, problem.setup.path(), result.t, result.q, result.qd, result.tau)
+    keep = series.t >= 0.1
+    width = 20                                               # 40 ms of 2 ms steps
+    squeeze = series.squeeze[:, :2]
+    smooth = np.column_stack([np.convolve(squeeze[:, j], np.ones(width) / width, mode="same")
+                              for j in range(2)])
+    fast = (squeeze - smooth)[keep][width:-width]
+    change = np.diff(squeeze[keep][::2, 0])                  # f_x at the 4 ms control instants
+    return (float(np.sqrt(np.mean(np.sum(fast**2, axis=1)))),
+            float(np.mean(np.sign(change[1:]) * np.sign(change[:-1]) < 0)))
+
+
+def test_the_boundary_layer_removes_the_squeeze_chatter():
+    """The first 0.6 s of ch9_neural_arc_full: with the book's sgn(s) the squeeze alternates
+    period to period (more than half the periods) with a fast part above 2 mN; with φ = 1e-3
+    (the specs) it is smooth (under 5 % of the periods) and the fast part under 0.5 mN
+    (docs/results.md: 2.8 and 0.35 mN measured)."""
+    short = with_changes(FULL, (("simulation", "duration"), 0.6))
+    rms, alternation = _fast_squeeze(with_changes(short, (("network", "boundary_layer"), 0.0)))
+    assert rms > 2e-3 and alternation > 0.5
+    rms, alternation = _fast_squeeze(short)
+    assert rms < 5e-4 and alternation < 0.05
