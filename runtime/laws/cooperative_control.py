@@ -86,6 +86,13 @@ def measure_squeeze(chain: ClosedChain, q, qd, applied) -> SqueezeMeasurement:
     return SqueezeMeasurement(sample, chain.measured_squeeze(sample))
 
 
+@dataclass(frozen=True)
+class SqueezeHead(SqueezeMeasurement):
+    """:class:`SqueezeMeasurement` and the squeeze ``integral`` advanced by the period."""
+
+    integral: np.ndarray
+
+
 class SqueezeIntegralLaw(GuardedLaw):
     """What the laws with the integral squeeze control γ_sc = Γ_sc^d + K_i ∫ (Γ_sc^d − Γ_sc) dt
     (Eqs. 7.39, 8.26, 9.16) share: the state [∫ (Γ_s^d − Γ_s) dt on the controlled components,
@@ -107,12 +114,12 @@ class SqueezeIntegralLaw(GuardedLaw):
         """The torque applied over the last period (N m, shape (n,))."""
         return self._state[self.free.size:]
 
-    def squeeze_head(self, q, qd, tau=None) -> tuple[SqueezeMeasurement, np.ndarray]:
-        """(Γ_s measured at (q, q̇) with the torque ``tau`` (default :attr:`applied`), the
-        integral advanced by one period of forward Euler on the controlled components)."""
-        measurement = measure_squeeze(self.chain, q, qd, self.applied if tau is None else tau)
-        error = np.where(self.free, 0.0, self.setpoint - measurement.measured)
-        return measurement, self._state[:self.free.size] + self.dt * error
+    def squeeze_head(self, q, qd, tau=None) -> SqueezeHead:
+        """Γ_s measured at (q, q̇) with the torque ``tau`` (default :attr:`applied`) and the
+        integral advanced by one period of forward Euler on the controlled components."""
+        m = measure_squeeze(self.chain, q, qd, self.applied if tau is None else tau)
+        error = np.where(self.free, 0.0, self.setpoint - m.measured)
+        return SqueezeHead(m.sample, m.measured, self._state[:self.free.size] + self.dt * error)
 
     @property
     def status_names(self) -> tuple[str, ...]:
@@ -357,8 +364,8 @@ class HybridCooperativeLaw(SqueezeIntegralLaw):
 
     def advance(self, t: float, m: Measurement) -> Advance:
         """τ = [τ_M + τ_g + τ_s at the active joints; 0 at the passive ones]."""
-        head, integral = self.squeeze_head(m.q, m.qd)
-        gamma_c = (self.setpoint + self.Ki * integral)[self._controlled]        # Eq. (7.39)
+        head = self.squeeze_head(m.q, m.qd)
+        gamma_c = (self.setpoint + self.Ki * head.integral)[self._controlled]   # Eq. (7.39)
         position, velocity, _ = self.path(t)
         sample = head.sample
         try:
@@ -366,7 +373,8 @@ class HybridCooperativeLaw(SqueezeIntegralLaw):
                             (position, velocity), gamma_c).total
         except SingularConfiguration as exc:
             raise MeasurementError(str(exc)) from None
-        return Advance(u, np.concatenate([integral, u]), dict(zip(self.status_names, head.measured)))
+        return Advance(u, np.concatenate([head.integral, u]),
+                       dict(zip(self.status_names, head.measured)))
 
 
 # ---------------------------------------------------------------------------- from an artifact

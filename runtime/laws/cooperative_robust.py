@@ -329,15 +329,15 @@ class CooperativeRobustLaw(SqueezeIntegralLaw):
         return RobustTerms(motion, squeeze, gamma, wrench, accel, status)
 
     def advance(self, t: float, m: Measurement) -> Advance:
-        head, integral = self.squeeze_head(m.q, m.qd)
-        gamma_c = (self.setpoint + self.Ki * integral)[~self.free]               # (9.16)
+        head = self.squeeze_head(m.q, m.qd)
+        gamma_c = (self.setpoint + self.Ki * head.integral)[~self.free]          # (9.16)
         try:
             terms = self.terms(t, m.q, m.qd, gamma_c, head.sample)
         except (SingularConfiguration, np.linalg.LinAlgError, ExpressionError) as exc:
             raise MeasurementError(str(exc)) from None
         u = terms.total
         status = dict(zip(self.status_names, head.measured), **terms.status)
-        return Advance(u, np.concatenate([integral, u]), status)
+        return Advance(u, np.concatenate([head.integral, u]), status)
 
 
 # ---------------------------------------------------------------------------- from an artifact

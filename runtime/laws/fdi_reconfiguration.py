@@ -89,13 +89,14 @@ class LockedJointLaw(HybridCooperativeLaw):
     def advance(self, t: float, m: Measurement) -> Advance:
         qd = np.where(self.locked, 0.0, m.qd)
         holding = self.chain.constrained_dynamics(m.q, qd, self.applied, self.locked).holding
-        head, integral = self.squeeze_head(m.q, qd, self.applied + holding)
+        head = self.squeeze_head(m.q, qd, self.applied + holding)
         sample = head.sample
         position, velocity, _ = self.path(t)
         terms = self._terms(m.q, sample.jacobians, sample.poses, sample.rates,
-                            (position, velocity), self.setpoint + self.Ki * integral)
+                            (position, velocity), self.setpoint + self.Ki * head.integral)
         u = np.where(self.locked, 0.0, terms.total)
-        return Advance(u, np.concatenate([integral, u]), dict(zip(self.status_names, head.measured)))
+        return Advance(u, np.concatenate([head.integral, u]),
+                       dict(zip(self.status_names, head.measured)))
 
 
 def reachable_pose(chain: ClosedChain, q, locked, target) -> np.ndarray:

@@ -1,10 +1,12 @@
-"""What the robust designs of cooperative arms on the reduced model (Sects. 9.4–9.7) share:
-the ``cooperative_game`` and ``cooperative_lpv`` kinds (``synth.methods.cooperative_robust``).
+"""What the designs of cooperative arms on the reduced model (Sects. 9.4–9.8) share: the
+``cooperative_game`` and ``cooperative_lpv`` kinds (``synth.methods.cooperative_robust``) and
+``cooperative_neural`` (``synth.methods.cooperative_neural``).
 
 Plain helpers: the spec of the closed chain, its passive joints, the squeeze control
 (9.14)–(9.17), the load path (the straight line of Sect. 9.7 or the arc of Sect. 9.8) and
-the simulation with the disturbances of Sect. 9.7.2; the certificate of the runtime law on the constrained dynamics; the indexes of Tables 9.2–9.3
-(L2[x̃] of the load error, E[τ] and E[h_os]); the /problem entries both kinds store.
+the simulation with the disturbances of Sect. 9.7.2; the certificate of the runtime law on
+the constrained dynamics; the indexes of Tables 9.2–9.3 (L2[x̃] of the load error, E[τ] and
+E[h_os]); the /problem entries the kinds store.
 
 The law check (:func:`certify_law`).  At path samples, the chain is put on the constraint
 manifold at the desired pose plus a probe error (:data:`PROBE_ERROR`, :data:`PROBE_RATE`)
@@ -90,11 +92,6 @@ class ReducedSetup:
         """x_o^d(t), the quintic of Sect. 9.7.2."""
         return QuinticTrajectory(self.start, self.end, np.full(K, self.duration))
 
-    @property
-    def load_path_name(self) -> str:
-        """``line`` (Sect. 9.7) or ``arc`` (Sect. 9.8)."""
-        return "line"
-
     def law(self, motion) -> CooperativeRobustLaw:
         """The runtime law with the motion law ``motion`` on the design's chain."""
         return CooperativeRobustLaw(self.chain, self.passive, motion, self.path(), self.dt,
@@ -115,10 +112,6 @@ class ArcSetup(ReducedSetup):
     def path(self) -> ArcPath:
         """x_o^d(t) on the arc (``runtime.laws.cooperative_path.ArcPath``)."""
         return ArcPath(self.start, self.end, self.duration, self.center, self.radius)
-
-    @property
-    def load_path_name(self) -> str:
-        return "arc"
 
 
 def on_arc(setup: ReducedSetup, center, radius: float) -> ArcSetup:
