@@ -43,7 +43,11 @@ The kinds of Chapters 5–8 and the MJLS kinds, measured the same way (every spe
   ``cooperative_hybrid`` and ``underactuated_lpv`` (same arithmetic: Riccati closed form,
   constrained-chain RK4, the LMI solver), with the law-check residuals (``*_residual``,
   rounding level, ≤ 2e-13) and the skew residual of Ṁ̄ − 2C̄ (a central difference) compared
-  absolutely at RESIDUAL_ATOL;
+  absolutely at RESIDUAL_ATOL; on the Sect. 9.8 arc (ch9_game_arc_full, ch9_lpv_arc_full)
+  everything but one index is again bit-identical or within these tolerances: the largest
+  closure error of the run (2.2e-12 m, rounding level; the tests bound it by 1e-9 m) moved
+  by 5.6e-17 m (2.5e-5 relative) for the game design, so ``max_closure_error`` is compared
+  absolutely at RESIDUAL_ATOL for the three Chapter 9 kinds;
 * ``cooperative_neural`` (ch9_neural_arc_full, ch9_neural_arc_passive): indexes move ≤ 1e-15
   relative (equal to 10 digits), the law-check residuals, the squeeze cross-term residual and
   Q (9.32)'s smallest eigenvalue ratio (rounding around 0, ≤ 1.2e-13) move at rounding level:
@@ -100,7 +104,8 @@ HYBRID_RESIDUALS = residuals("gravity_residual", "motion_residual", "passive_res
                              "q_map_residual", "setpoint_residual", "squeeze_residual")
 MJLS_RESIDUALS = residuals("riccati_residual", "closed_loop_brl_residual", "gain_mismatch")
 REDUCED_RESIDUALS = residuals(*(f"{c}_residual" for c in (
-    "acceleration", "error_system", "squeeze", "squeeze_motion", "setpoint", "passive")))
+    "acceleration", "error_system", "squeeze", "squeeze_motion", "setpoint", "passive")),
+    "max_closure_error")
 # The adaptive phased kinds: closed-form residuals (Eq. 3.13) and the N-bar residual of a
 # central difference, both at rounding level.
 PHASED_RESIDUALS = {"APA_u_residual_3_13": 1e-12, "APA_l_residual_3_13": 1e-12,
