@@ -7,9 +7,10 @@ description: >
   under the disturbances tau_d1, tau_d2 of Sect. 9.8 (path, load and disturbances of
   ch9_neural_arc_full).  Quasi-LPV H-infinity (9.18)-(9.20) with the design of Sect. 9.7.2
   (the book gives none for the arc): scheduled on the load position error (basis 1, ex, ey,
-  cos ephi; 3 points per parameter; rates 0.06 m/s, 0.06 m/s, 6 deg/s; gamma = 1.25), M-bar
-  frozen around the middle of the arc (0.24, 0.32) m; torque map (9.7); integral squeeze
-  control with h_sc^d = 0 and K_i = 0.9 I.
+  cos ephi; 3 points per parameter; rates 0.06 m/s, 0.06 m/s, 6 deg/s; gamma = 1.25), the
+  reference pose in the middle of the arc (0.24, 0.32) m (with C-bar frozen at rest A(rho)
+  does not depend on it, docs/results.md); torque map (9.7); integral squeeze control with
+  h_sc^d = 0 and K_i = 0.9 I.
 system:
   load: table_9_4
   gravity: 0.0               # m/s^2: the UARMs move in a horizontal plane
