@@ -17,7 +17,8 @@ s = q_r − B ẋ_o (9.26), the nine networks ζ_k = tanh(W^k x_e + m^k), x_e = 
     τ_v = F_0 + K s + ΞΘ + k(x_e) sgn(s),  F_0 = M_θ q̇_r + C_θ q_r + g_θ          (9.34)
     Θ̇ = Proj[S⁻¹ Ξᵀ s]                                                            (9.33)
 
-with k(x_e) = c ‖[e_o; ė_o]‖ (Sect. 9.8, c = 2).  The motion torque realizes Bᵀ τ_v on the load
+with k(x_e) = c ‖[e_o; ė_o]‖ (Sect. 9.8, c = 2), and optionally sgn(s) replaced by the
+boundary layer sat(s/φ) (:func:`switching`, a stated departure from the book).  The motion torque realizes Bᵀ τ_v on the load
 through the torque map (9.7) or, with passive joints, (9.12) (``motion_torque``): the
 components of τ_v in the null space of Bᵀ are internal forces, so the load sees exactly
 M̄ ẍ_o + C̄ ẋ_o + ḡ = Bᵀ τ_v, i.e. the projected error system Bᵀ(M_θ ṡ + C_θ s + K s + ΞΘ +
@@ -42,61 +43,18 @@ from runtime.artifact import Artifact
 from runtime.errors import ArtifactError, MeasurementError
 from runtime.laws.adaptive import check_region, clip_to_ball, initial_estimate, projection
 from runtime.laws.base import Advance, Measurement
-from runtime.laws.cooperative_control import SingularConfiguration, squeeze_command, squeeze_joint_map
-from runtime.laws.cooperative_robust import CooperativeRobustLaw, LoadSpaceModel, jacobian_rate
-from runtime.layouts import LAYOUTS
+from runtime.laws.cooperative_control import (SingularConfiguration, measure_squeeze,
+                                              squeeze_command, squeeze_joint_map)
+from runtime.laws.cooperative_robust import (CooperativeRobustLaw, LoadSpaceModel, jacobian_rate,
+                                             stored_setup)
 from runtime.robots.closed_chain import K, ClosedChain
-from runtime.stored import robot_from_group
-
-
-#: Accepted distance of the arc's end poses from the circle, relative to the radius (the
-#: book's end points [0.1, 0.3] and [0.38, 0.3] m lie 0.77 mm = 0.3 % off its circle).
-ARC_RTOL = 1e-2
-
-
-class ArcPath:
-    """x_o^d(t) of Sect. 9.8: x a quintic from ``start`` to ``end`` in ``duration`` s, y on the
-    circle of ``center`` (m) and ``radius`` (m) (the upper branch, so the y of ``start`` and
-    ``end`` is only checked to lie within :data:`ARC_RTOL`), φ a quintic.
-
-    Calling it returns (pose, rate, acceleration), each shape (3,), as QuinticTrajectory does.
-    """
-
-    def __init__(self, start, end, duration: float, center, radius: float):
-        self.q0, self.qf = np.array(start, float), np.array(end, float)
-        self.center, self.radius, self.duration = np.array(center, float), float(radius), float(duration)
-        if self.q0.shape != (K,) or self.qf.shape != (K,) or self.center.shape != (2,):
-            raise ValueError("arc path: start, end need 3 entries and center 2")
-        if not (self.radius > 0 and self.duration > 0):
-            raise ValueError("arc path: radius and duration must be positive")
-        for name, pose in (("start", self.q0), ("end", self.qf)):
-            gap = abs(np.hypot(*(pose[:2] - self.center)) - self.radius)
-            if gap > ARC_RTOL * self.radius or pose[1] < self.center[1]:
-                raise ValueError(f"arc path: {name} {pose[:2].tolist()} is not on the upper half "
-                                 f"of the circle (off by {gap:.3g} m)")
-
-    def __call__(self, t: float):
-        tau = min(max(t / self.duration, 0.0), 1.0)
-        blend = np.array([10 * tau**3 - 15 * tau**4 + 6 * tau**5,
-                          (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / self.duration,
-                          (60 * tau - 180 * tau**2 + 120 * tau**3) / self.duration**2])
-        if not 0.0 < t / self.duration < 1.0:
-            blend[1:] = 0.0
-        delta = self.qf - self.q0
-        x, xd, xdd = self.q0[0] + blend[0] * delta[0], blend[1] * delta[0], blend[2] * delta[0]
-        u = x - self.center[0]
-        w = np.sqrt(self.radius**2 - u * u)                 # y − c_y on the upper branch
-        yd = -u * xd / w
-        ydd = -(xd * xd + yd * yd + u * xdd) / w
-        phi = self.q0[2] + blend * delta[2]
-        return (np.array([x, self.center[1] + w, phi[0]]), np.array([xd, yd, phi[1]]),
-                np.array([xdd, ydd, phi[2]]))
 
 
 @dataclass(frozen=True)
 class NeuralGains:
     """Λ_o (3,), Λ_f (n_j,), η, ρ, the diagonal of K (n(m + 1),), S (the matrix S I), the region
-    M, δ of the projection, c of k(x_e) and the network biases m_i (p,), input weights 1."""
+    M, δ of the projection, c of k(x_e), the network biases m_i (p,), input weights 1, and the
+    width φ of an optional boundary layer (:func:`switching`; 0: the book's sgn)."""
 
     Lambda_o: np.ndarray
     Lambda_f: np.ndarray
@@ -108,6 +66,7 @@ class NeuralGains:
     delta: float
     vsc_gain: float
     biases: np.ndarray
+    boundary_layer: float = 0.0
 
     def __post_init__(self):
         for name in ("Lambda_o", "Lambda_f", "K", "biases"):
@@ -125,6 +84,8 @@ class NeuralGains:
         check_region(self.M_theta, self.delta)
         if not (np.isfinite(self.vsc_gain) and self.vsc_gain >= 0):
             raise ValueError("vsc_gain must be finite and >= 0")
+        if not (np.isfinite(self.boundary_layer) and self.boundary_layer >= 0):
+            raise ValueError("boundary_layer must be finite and >= 0")
 
 
 @dataclass(frozen=True)
@@ -176,6 +137,16 @@ def features(biases: np.ndarray, x_e: np.ndarray, networks: int) -> np.ndarray:
     return np.tile(np.tanh(x_e.sum() + biases), (networks, 1))
 
 
+def switching(s: np.ndarray, width: float) -> np.ndarray:
+    """sgn(s) of the term k(x_e) sgn(s) of (9.34) for ``width`` 0; otherwise sat(s/φ), φ =
+    ``width``, the boundary layer that is this project's departure from (9.34): inside
+    |s_i| < φ the term is linear, so the discrete-time law no longer switches between ±k every
+    control period (``docs/results.md``, the squeeze chatter of Sect. 9.8)."""
+    if width == 0.0:
+        return np.sign(s)
+    return np.clip(s / width, -1.0, 1.0)
+
+
 def neural_terms(gains: NeuralGains, tm: ThetaModel, model: LoadSpaceModel, desired,
                  theta: np.ndarray, e_f: np.ndarray, squeeze_joint: np.ndarray) -> NeuralTerms:
     """The law (9.25)–(9.34) at one state (module docstring); ``squeeze_joint`` is
@@ -194,7 +165,7 @@ def neural_terms(gains: NeuralGains, tm: ThetaModel, model: LoadSpaceModel, desi
     zeta = features(gains.biases, np.concatenate([model.pose, model.rate, q_r, q_r_dot]), size)
     net = np.sum(zeta * theta.reshape(zeta.shape), axis=1)                        # ΞΘ (9.29)
     bound = gains.vsc_gain * np.sqrt(e_o @ e_o + e_o_dot @ e_o_dot)
-    tau_v = F0 + gains.K * s + net + bound * np.sign(s)                          # (9.34)
+    tau_v = F0 + gains.K * s + net + bound * switching(s, gains.boundary_layer)  # (9.34)
     phi = (zeta * s[:, None]).ravel() / gains.S                                   # S⁻¹Ξᵀs
     theta_rate = projection(theta, phi, gains.M_theta, gains.delta)              # (9.33)
     return NeuralTerms(tau_v, s, q_r, q_r_dot, theta_rate, filter_rate, squeeze_force,
@@ -223,7 +194,7 @@ class CooperativeNeuralLaw(CooperativeRobustLaw):
     Parameters
     ----------
     chain, passive, path, dt, setpoint, free
-        As ``CooperativeRobustLaw`` (``path`` may be an :class:`ArcPath`); ``setpoint`` is Γ_s^d.
+        As ``CooperativeRobustLaw`` (``path`` may be a ``runtime.laws.cooperative_path.ArcPath``); ``setpoint`` is Γ_s^d.
     gains : NeuralGains
     elbows : tuple of int
         The closed kinematics' branches (for the probe evaluations of the certificate).
@@ -265,46 +236,44 @@ class CooperativeNeuralLaw(CooperativeRobustLaw):
         return (self.setpoint + self.gains.rho / self.gains.eta * squeeze_error)[~self.free]
 
     def initial_state(self):
+        """[Θ(0); e_f = 0; no torque applied yet] (no squeeze integral: K_i = 0)."""
         return np.concatenate([self.theta0, np.zeros(2 * self.chain.n)])
+
+    @property
+    def applied(self) -> np.ndarray:
+        return self._state[self.theta0.size + self.chain.n:]
 
     def advance(self, t: float, m: Measurement) -> Advance:
         n, p = self.chain.n, self.theta0.size
-        theta, e_f, applied = self._state[:p], self._state[p:p + n], self._state[p + n:]
+        theta, e_f = self._state[:p], self._state[p:p + n]
         try:
-            sample = self.chain.sample(m.q, m.qd, applied)
-            measured = self.chain.measured_squeeze(sample)
-            error = self.setpoint - measured
+            head = measure_squeeze(self.chain, m.q, m.qd, self.applied)
+            error = self.setpoint - head.measured
             motion = self.bind(theta, e_f, error)
-            terms = self.terms(t, m.q, m.qd, self.squeeze_setpoint(error), sample)
+            terms = self.terms(t, m.q, m.qd, self.squeeze_setpoint(error), head.sample)
         except (SingularConfiguration, np.linalg.LinAlgError, ValueError) as exc:
             raise MeasurementError(str(exc)) from None
         out = motion.last
         theta = clip_to_ball(theta + self.dt * out.theta_rate, self.gains.M_theta + self.gains.delta)
         e_f = e_f + self.dt * out.filter_rate
         u = terms.total
-        return Advance(u, np.concatenate([theta, e_f, u]), dict(zip(self.status_names, measured)))
+        return Advance(u, np.concatenate([theta, e_f, u]), dict(zip(self.status_names, head.measured)))
 
 
 def cooperative_neural_law(artifact: Artifact) -> CooperativeNeuralLaw:
     """The law of a ``cooperative_neural`` artifact; ArtifactError if its values are off."""
-    layout = LAYOUTS["cooperative_neural"]
-    layout.check(artifact.root)
-    chain = robot_from_group(artifact.root.get("problem/robot"))
-    if not isinstance(chain, ClosedChain):
-        raise ArtifactError("/problem/robot is not a closed chain")
-    get = lambda path: layout.array(artifact, path)          # noqa: E731
-    attr = lambda path, name: float(layout.attr(artifact, path, name))   # noqa: E731
+    stored = stored_setup(artifact, "cooperative_neural")
+    get = lambda path: stored.layout.array(artifact, path)          # noqa: E731
+    attr = lambda path, name: float(stored.layout.attr(artifact, path, name))   # noqa: E731
+    n = "problem/network"
     try:
-        path = ArcPath(get("problem/path_start"), get("problem/path_end"),
-                       attr("problem", "path_duration"), get("problem/arc_center"),
-                       attr("problem", "arc_radius"))
-        n = "problem/network"
         gains = NeuralGains(get(f"{n}/Lambda_o"), get(f"{n}/Lambda_f"), attr(n, "eta"),
                             attr(n, "rho"), get(f"{n}/K"), attr(n, "S"), attr(n, "M_theta"),
-                            attr(n, "delta"), attr(n, "vsc_gain"), get(f"{n}/biases"))
-        return CooperativeNeuralLaw(chain, get("problem/passive"), path, attr("problem", "dt"),
-                                    get("problem/squeeze_setpoint"), get("problem/squeeze_free"),
-                                    gains, tuple(int(e) for e in get("problem/elbows")),
+                            attr(n, "delta"), attr(n, "vsc_gain"), get(f"{n}/biases"),
+                            attr(f"{n}/boundary_layer", "width")
+                            if artifact.root.has(f"{n}/boundary_layer") else 0.0)
+        return CooperativeNeuralLaw(stored.chain, stored.passive, stored.path, stored.dt,
+                                    stored.setpoint, stored.free, gains, stored.elbows,
                                     get(f"{n}/theta0"))
     except ValueError as exc:
         raise ArtifactError(f"cooperative_neural artifact: {exc}") from None

@@ -50,9 +50,11 @@ import numpy as np
 
 from runtime.artifact import Artifact
 from runtime.errors import ArtifactError, ExpressionError, MeasurementError
-from runtime.laws.base import Advance, GuardedLaw, Measurement
-from runtime.laws.cooperative_control import (SingularConfiguration, configuration_name,
-                                              squeeze_basis, squeeze_command, squeeze_joint_map)
+from runtime.laws.base import Advance, Measurement
+from runtime.laws.cooperative_control import (SingularConfiguration, SqueezeIntegralLaw,
+                                              configuration_name, squeeze_basis, squeeze_command,
+                                              squeeze_joint_map)
+from runtime.laws.cooperative_path import stored_load_path
 from runtime.laws.game import positive_definite, positive_period
 from runtime.laws.lpv import Region, region_status
 from runtime.layouts import LAYOUTS
@@ -269,7 +271,7 @@ class RobustTerms:
         return self.motion + self.squeeze
 
 
-class CooperativeRobustLaw(GuardedLaw):
+class CooperativeRobustLaw(SqueezeIntegralLaw):
     """τ = τ_mg + τ_s of Sect. 9.4 with a robust motion law (module docstring).
 
     Parameters
@@ -278,16 +280,14 @@ class CooperativeRobustLaw(GuardedLaw):
         The controller's model.
     passive : array_like of bool, shape (n,)
     motion : GameMotion or LPVMotion
-    path : QuinticTrajectory
-        x_o^d(t) (m, m, rad).
+    path : QuinticTrajectory or ArcPath
+        x_o^d(t) (m, m, rad), ``runtime.laws.cooperative_path``.
     dt : float
         Control period (s), the step of the squeeze integral (9.16).
     setpoint, Ki, free : array_like, shape (3 (m − 1),)
         Γ_sc^d (N, N, N m), the diagonal of K_i (1/s), and the n_p components solved from the
         passive joints' constraints (9.15).
     """
-
-    stateful = True
 
     def __init__(self, chain: ClosedChain, passive, motion, path: QuinticTrajectory, dt: float,
                  setpoint, Ki, free):
@@ -328,65 +328,75 @@ class CooperativeRobustLaw(GuardedLaw):
         squeeze = np.where(self.passive, 0.0, joint_map @ gamma)                 # (9.15), (9.17)
         return RobustTerms(motion, squeeze, gamma, wrench, accel, status)
 
-    def initial_state(self):
-        """The squeeze integral of (9.16) and the last applied torque, both zero."""
-        return np.zeros(self.free.size + self.chain.n)
-
-    def commit(self, state) -> None:
-        self._state = state
-
     def advance(self, t: float, m: Measurement) -> Advance:
-        size = self.free.size
-        integral, applied = self._state[:size], self._state[size:]
-        controlled = ~self.free
-        sample = self.chain.sample(m.q, m.qd, applied)          # the kinematics, once per step
-        measured = self.chain.measured_squeeze(sample)
-        integral = integral + self.dt * np.where(controlled, self.setpoint - measured, 0.0)
-        gamma_c = (self.setpoint + self.Ki * integral)[controlled]               # (9.16)
+        head = self.squeeze_head(m.q, m.qd)
+        gamma_c = (self.setpoint + self.Ki * head.integral)[~self.free]          # (9.16)
         try:
-            terms = self.terms(t, m.q, m.qd, gamma_c, sample)
+            terms = self.terms(t, m.q, m.qd, gamma_c, head.sample)
         except (SingularConfiguration, np.linalg.LinAlgError, ExpressionError) as exc:
             raise MeasurementError(str(exc)) from None
         u = terms.total
-        status = dict(zip(self.status_names, measured), **terms.status)
-        return Advance(u, np.concatenate([integral, u]), status)
-
-    @property
-    def status_names(self) -> tuple[str, ...]:
-        """The logged measured squeeze Γ_s: ``squeeze_fx``, ``squeeze_fy``, ``squeeze_eta``."""
-        return tuple(f"squeeze{'' if b == 0 else b + 1}_{c}" for b in range(self.chain.m - 1)
-                     for c in ("fx", "fy", "eta"))
+        status = dict(zip(self.status_names, head.measured), **terms.status)
+        return Advance(u, np.concatenate([head.integral, u]), status)
 
 
 # ---------------------------------------------------------------------------- from an artifact
 
-def _common(artifact: Artifact, kind: str):
-    """(chain, passive, path, dt, setpoint, Ki, free) of a cooperative robust artifact."""
+@dataclass(frozen=True)
+class StoredSetup:
+    """What the Chapter 9 artifacts (``cooperative_game``, ``cooperative_lpv``,
+    ``cooperative_neural``) store of the chain, actuation, squeeze control and load path
+    (``synth.problems.cooperative_reduced.store_setup``), read back for their law."""
+
+    layout: object
+    chain: ClosedChain
+    passive: np.ndarray
+    path: object
+    dt: float
+    setpoint: np.ndarray
+    Ki: np.ndarray
+    free: np.ndarray
+    elbows: tuple
+
+    def law(self, motion) -> CooperativeRobustLaw:
+        """The robust law with the motion law ``motion``."""
+        return CooperativeRobustLaw(self.chain, self.passive, motion, self.path, self.dt,
+                                    self.setpoint, self.Ki, self.free)
+
+
+def stored_setup(artifact: Artifact, kind: str) -> StoredSetup:
+    """The :class:`StoredSetup` of an artifact of ``kind`` (its layout checked); the path is
+    the straight line or, if stored, the arc (``stored_load_path``).  ArtifactError if off."""
     layout = LAYOUTS[kind]
     layout.check(artifact.root)
     chain = robot_from_group(artifact.root.get("problem/robot"))
     if not isinstance(chain, ClosedChain):
         raise ArtifactError("/problem/robot is not a closed chain")
     get = lambda path: layout.array(artifact, path)          # noqa: E731
-    path = QuinticTrajectory(get("problem/path_start"), get("problem/path_end"),
-                             np.full(K, float(layout.attr(artifact, "problem", "path_duration"))))
-    return (layout, chain, get("problem/passive"), path, float(layout.attr(artifact, "problem", "dt")),
-            get("problem/squeeze_setpoint"), get("problem/Ki"), get("problem/squeeze_free"))
+    try:
+        path = stored_load_path(artifact, layout)
+    except ValueError as exc:
+        raise ArtifactError(f"{kind} artifact: {exc}") from None
+    return StoredSetup(layout, chain, get("problem/passive"), path,
+                       float(layout.attr(artifact, "problem", "dt")), get("problem/squeeze_setpoint"),
+                       get("problem/Ki"), get("problem/squeeze_free"),
+                       tuple(int(e) for e in get("problem/elbows")))
 
 
 def cooperative_game_law(artifact: Artifact) -> CooperativeRobustLaw:
     """The law of a ``cooperative_game`` artifact; ArtifactError if its values are off."""
-    layout, chain, passive, path, dt, setpoint, Ki, free = _common(artifact, "cooperative_game")
+    stored = stored_setup(artifact, "cooperative_game")
+    get = lambda path: stored.layout.array(artifact, path)          # noqa: E731
     try:
-        motion = GameMotion(layout.array(artifact, "solution/T0"), layout.array(artifact, "solution/R"))
-        return CooperativeRobustLaw(chain, passive, motion, path, dt, setpoint, Ki, free)
+        return stored.law(GameMotion(get("solution/T0"), get("solution/R")))
     except ValueError as exc:
         raise ArtifactError(f"cooperative_game artifact: {exc}") from None
 
 
 def cooperative_lpv_law(artifact: Artifact) -> CooperativeRobustLaw:
     """The law of a ``cooperative_lpv`` artifact; ArtifactError if its values are off."""
-    layout, chain, passive, path, dt, setpoint, Ki, free = _common(artifact, "cooperative_lpv")
+    stored = stored_setup(artifact, "cooperative_lpv")
+    layout = stored.layout
     names = tuple(layout.strings(artifact, "problem/rho_names"))
     texts = layout.strings(artifact, "solution/basis")
     grads = layout.strings(artifact, "solution/basis_grad")
@@ -397,8 +407,7 @@ def cooperative_lpv_law(artifact: Artifact) -> CooperativeRobustLaw:
     region = Region(names, grid.min(axis=0), grid.max(axis=0), rates[:, 0], rates[:, 1], True)
     try:
         basis = ExpressionBasis(texts, names, [grads[i * K:(i + 1) * K] for i in range(len(texts))])
-        motion = LPVMotion(basis, layout.array(artifact, "solution/X"),
-                           layout.array(artifact, "solution/state_scaling"), region)
-        return CooperativeRobustLaw(chain, passive, motion, path, dt, setpoint, Ki, free)
+        return stored.law(LPVMotion(basis, layout.array(artifact, "solution/X"),
+                                    layout.array(artifact, "solution/state_scaling"), region))
     except (ValueError, ExpressionError) as exc:
         raise ArtifactError(f"cooperative_lpv artifact: {exc}") from None
