@@ -554,6 +554,15 @@ MJLS_OF = Part((
     Entry("solution/Kd/C", F, ("N", "nu", "n"), "", "u(k) = C_i v(k)"),
     Entry("solution/Kd", F, (), "s", "control period", attr="dt", bound="> 0"),
     Entry("solution/Kd", S, (), "", "discretization (`zoh`)", attr="method")))
+#: ``mjls_of``: the units the LMIs were solved in (``synth.solvers.mjls_of.Balance``):
+#: x = T x̄, u = D_u ū, y = D_y ȳ, z̄ = z/s; X, Y, L, F are the balanced problem's variables.
+#: Absent: the model's own units.
+MJLS_OF_BALANCE = Part((
+    Entry("solution/balance/state", F, ("n",), "", "diagonal of T (powers of 2)", bound="> 0"),
+    Entry("solution/balance/input", F, ("nu",), "", "diagonal of D_u", bound="> 0"),
+    Entry("solution/balance/output", F, ("ny",), "", "diagonal of D_y", bound="> 0"),
+    Entry("solution/balance", F, (), "", "scale s of z (γ = s γ̄)", attr="z", bound="> 0")),
+    Present("solution/balance"))
 #: ``cooperative_hybrid``: the hybrid motion/squeeze control of Sect. 7.3 (ks = 3 (arms − 1)).
 COOPERATIVE_HYBRID = (closed_chain_part(), Part((
     Entry("problem/elbows", I, ("arms",), "", "elbow branch (sign of q2) of each arm"),
@@ -802,7 +811,7 @@ LAYOUTS = {layout.kind: layout for layout in (
                          MJLS_HINF, mjls_robot_part(), mjls_detector_part())),
     Layout("mjls_mixed", (*mjls_parts(disturbance=True, polytope=True), MJLS_MIXED,
                           mjls_robot_part(), mjls_detector_part())),
-    Layout("mjls_of", (MJLS_OF,)),
+    Layout("mjls_of", (MJLS_OF, MJLS_OF_BALANCE, mjls_robot_part(), mjls_detector_part())),
     Layout("dlcc", DLCC),
     Layout("cooperative_hybrid", COOPERATIVE_HYBRID),
     Layout("fdi_cooperative", (*COOPERATIVE_HYBRID, fdi_part(), FDI_RECONFIGURATION)),

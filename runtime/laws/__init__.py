@@ -19,7 +19,7 @@ LAWS = {
     "mjls_hinf": markov_robot.dispatching("mjls_hinf", markov.mjls_hinf_law),
     "mjls_mixed": markov_robot.dispatching("mjls_mixed", markov.mjls_mixed_law),
     "dlcc": cooperative.dlcc_capacity,       # an analysis: loads a LoadCapacity, not a law
-    "mjls_of": markov.mjls_of_law,
+    "mjls_of": markov_robot.dispatching("mjls_of", markov.mjls_of_law),
     "cooperative_hybrid": cooperative_control.hybrid_law,
     "fdi_cooperative": fdi.fdi_law,
     "underactuated_lpv": recovery.underactuated_lpv_recovery_law,

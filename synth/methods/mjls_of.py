@@ -21,10 +21,13 @@ import scipy.linalg as sla
 from runtime.artifact import Artifact, Group
 from runtime.layouts import LAYOUTS
 from synth.problems.markov import ContinuousMarkovModel, read_continuous_model
+from synth.problems.markov_robot import robot_simulation, store_robot_markov
+from synth.scenario_spec import SimulationPlan
 from synth.solvers import mjls as dt_core
 from synth.solvers import mjls_ct as ct
 from synth.solvers.lmi_core import SOLVERS
-from synth.solvers.mjls_of import OFDesign, closed_loop, controller, lmi_max_eigs, output_feedback
+from synth.solvers.mjls_of import (Balance, OFDesign, balance_of, balanced, closed_loop, controller,
+                                   lmi_max_eigs, output_feedback, unbalanced_controller)
 from synth.spec import Spec
 from synth.verify import Certificate
 
@@ -36,7 +39,8 @@ NORM_RTOL = 1e-6
 
 @dataclass(frozen=True)
 class MJLSOFProblem:
-    """The continuous model, the control period ``dt`` (s) and the LMI options."""
+    """The continuous model, the control period ``dt`` (s) and the LMI options
+    (``balance``: solve in balanced units)."""
 
     model: ContinuousMarkovModel
     dt: float
@@ -44,6 +48,8 @@ class MJLSOFProblem:
     margin: float
     solver: str
     gamma: float | None = None
+    balance: bool = False
+    simulation: SimulationPlan | None = None
 
 
 @dataclass(frozen=True)
@@ -58,23 +64,26 @@ class MJLSOFSolution:
 
 
 def read_mjls_of(spec: Spec) -> MJLSOFProblem:
-    """Spec schema of ``mjls_of``: ``model`` (A, B, W, C1, D1, C2, D2, Lambda, states),
-    ``dt`` (s, required: the controller is continuous), ``synthesis: {backoff, margin,
-    solver}``, optional ``gamma`` (design at that level, Sect. 6.6.3)."""
+    """Spec schema of ``mjls_of``: ``model`` (A, B, W, C1, D1, C2, D2, Lambda, states, or the
+    robot form), ``dt`` (s, required: the controller is continuous), ``synthesis: {backoff,
+    margin, solver, balance}`` (``balance`` defaults to true for the robot form), optional
+    ``gamma`` (design at that level, Sect. 6.6.3), and the robot form's ``simulation``."""
     root = spec.root
     root.string("kind")
     root.string("name")
     root.raw("description", "")
-    model = read_continuous_model(root.section("model"))
     dt = root.number("dt", min=0.0, strict_min=True, unit="s")
+    model = read_continuous_model(root.section("model"))
     syn = root.section("synthesis", optional=True)
     backoff = syn.number("backoff", 1.05, min=1.0, max=10.0)
     margin = syn.number("margin", 1e-7, min=1e-12, max=1e-2)
     solver = syn.string("solver", "auto", choices=SOLVERS)
+    balance = syn.boolean("balance", model.robot is not None)
     syn.finish()
     gamma = root.number("gamma", None, min=0.0, strict_min=True) if root.has("gamma") else None
+    plan = robot_simulation(root, model.robot, dt) if model.robot is not None else None
     root.finish()
-    return MJLSOFProblem(model, dt, backoff, margin, solver, gamma)
+    return MJLSOFProblem(model, dt, backoff, margin, solver, gamma, balance, plan)
 
 
 def discretize(Ac, Bc, Cc, dt: float):
@@ -89,8 +98,9 @@ def discretize(Ac, Bc, Cc, dt: float):
 def solve_mjls_of(problem: MJLSOFProblem) -> MJLSOFSolution:
     """The LMIs of Sect. 6.5 (:func:`synth.solvers.mjls_of.output_feedback`) and the
     discrete realization."""
-    d = output_feedback(problem.model, backoff=problem.backoff, margin=problem.margin,
-                        solver=problem.solver, gamma=problem.gamma)
+    m = problem.model
+    d = output_feedback(m, backoff=problem.backoff, margin=problem.margin, solver=problem.solver,
+                        gamma=problem.gamma, balance=balance_of(m) if problem.balance else None)
     return MJLSOFSolution(d, *discretize(d.Ac, d.Bc, d.Cc, problem.dt))
 
 
@@ -113,7 +123,7 @@ def certify_mjls_of(problem: MJLSOFProblem, solution: MJLSOFSolution) -> Certifi
     """Recomputed from the model and the stored variables and controller:
 
     - ``lmi_*_negative``: the largest eigenvalue of each LMI of Sect. 6.5 at (X, Y, L, F)
-      and the LMIs' level, every mode;
+      and the LMIs' level, every mode, for the model in the stored units;
     - ``controller_matches_formulas``: (Ac, Bc, Cc) equal the book's formulas at the
       variables and γ, and (Ad, Bd, Cd) their zero-order hold;
     - ``ms_stable``: the spectral abscissa of the closed loop's generator 𝓛 < 0;
@@ -123,12 +133,13 @@ def certify_mjls_of(problem: MJLSOFProblem, solution: MJLSOFSolution) -> Certifi
     - ``sampled_loop_ms_stable``: r_σ < 1 for the sampled loop with P = expm(Λ dt).
     """
     m, d, cert = problem.model, solution.design, Certificate()
-    eigs = lmi_max_eigs(m, d.X, d.Y, d.L, d.F, d.gamma_lmi)
+    b = d.balance
+    eigs = lmi_max_eigs(balanced(m, b), d.X, d.Y, d.L, d.F, d.gamma_lmi / b.z)
     for key, vals in eigs.items():
         cert.arrays[f"lmi_{key}_max_eig_per_mode"] = vals
         cert.figures[f"lmi_{key}_max_eig"] = float(np.max(vals))
         cert.checks[f"lmi_{key}_negative"] = bool(np.max(vals) < 0)
-    ref = controller(m, d.X, d.Y, d.L, d.F, d.gamma)
+    ref = unbalanced_controller(*controller(balanced(m, b), d.X, d.Y, d.L, d.F, d.gamma / b.z), b)
     ref_d = discretize(*ref, problem.dt)
     gap = max(float(np.max(np.abs(a - b))) / max(1.0, float(np.max(np.abs(a))))
               for a, b in zip(ref + ref_d, (d.Ac, d.Bc, d.Cc, solution.Ad, solution.Bd, solution.Cd)))
@@ -155,7 +166,8 @@ def certify_mjls_of(problem: MJLSOFProblem, solution: MJLSOFSolution) -> Certifi
 
 def store_mjls_of(problem: MJLSOFProblem, solution: MJLSOFSolution, root: Group) -> None:
     """/problem/{A,B,W,C1,D1,C2,D2,Lambda,states}, /solution/{X,Y,L,F,Ac,Bc,Cc},
-    /solution/Kd/{A,B,C} (``docs/artifact-format.md``)."""
+    /solution/balance/{state,input,output}, /solution/Kd/{A,B,C}, and the robot form's
+    /problem/robot_model (``docs/artifact-format.md``)."""
     m, d = problem.model, solution.design
     prob = root.group("problem")
     prob.items.update({"A": m.A, "B": m.B, "W": m.W, "C1": m.C1, "D1": m.D1, "C2": m.C2,
@@ -166,9 +178,15 @@ def store_mjls_of(problem: MJLSOFProblem, solution: MJLSOFSolution, root: Group)
     sol.items.update({"X": d.X, "Y": d.Y, "L": d.L, "F": d.F, "Ac": d.Ac, "Bc": d.Bc,
                       "Cc": d.Cc, "solver_status": d.status})
     sol.attrs.update({"gamma": d.gamma, "gamma_lmi": d.gamma_lmi, "gamma_opt": d.gamma_opt})
+    bal = sol.group("balance")
+    bal.items.update({"state": d.balance.state, "input": d.balance.input,
+                      "output": d.balance.output})
+    bal.attrs["z"] = d.balance.z
     kd = sol.group("Kd")
     kd.items.update({"A": solution.Ad, "B": solution.Bd, "C": solution.Cd})
     kd.attrs.update({"dt": problem.dt, "method": "zoh"})
+    if m.robot is not None:
+        store_robot_markov(m.robot, root)
 
 
 def load_mjls_of(artifact: Artifact) -> tuple[MJLSOFProblem, MJLSOFSolution]:
@@ -185,9 +203,18 @@ def load_mjls_of(artifact: Artifact) -> tuple[MJLSOFProblem, MJLSOFSolution]:
     design = OFDesign(a("solution/X"), a("solution/Y"), a("solution/L"), a("solution/F"),
                       at("solution", "gamma_lmi"), at("solution", "gamma_opt"),
                       at("solution", "gamma"), a("solution/Ac"), a("solution/Bc"),
-                      a("solution/Cc"), tuple(layout.strings(artifact, "solution/solver_status")))
+                      a("solution/Cc"), tuple(layout.strings(artifact, "solution/solver_status")),
+                      _stored_balance(artifact, layout, model))
     return problem, MJLSOFSolution(design, a("solution/Kd/A"), a("solution/Kd/B"),
                                    a("solution/Kd/C"))
+
+
+def _stored_balance(artifact: Artifact, layout, model: ContinuousMarkovModel) -> Balance:
+    """/solution/balance, or the model's own units where the artifact has none."""
+    if not artifact.root.has("solution/balance"):
+        return Balance.identity(model)
+    return Balance(*(layout.array(artifact, f"solution/balance/{k}") for k in ("state", "input", "output")),
+                   layout.attr(artifact, "solution/balance", "z"))
 
 
 def summary_mjls_of(problem: MJLSOFProblem, solution: MJLSOFSolution, cert: Certificate) -> str:

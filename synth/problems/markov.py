@@ -186,6 +186,7 @@ class ContinuousMarkovModel:
     D2: np.ndarray
     Lambda: np.ndarray
     states: tuple[str, ...]
+    robot: object | None = None     # synth.problems.markov_robot.RobotMarkov of the robot form
 
     @property
     def N(self) -> int:
@@ -198,8 +199,12 @@ def read_continuous_model(section: Section) -> ContinuousMarkovModel:
     :meth:`synth.spec.Section.rate_matrix`, whose errors name the row), optional ``states``.
 
     Every stack must have the mode count of A and every entry the size of the first (errors
-    name the entry, ``C2[1]``).
+    name the entry, ``C2[1]``).  A section with a ``robot`` key is the robot form
+    (:func:`synth.problems.markov_robot_spec.read_robot_continuous_model`).
     """
+    if section.has("robot"):
+        from synth.problems.markov_robot_spec import read_robot_continuous_model
+        return read_robot_continuous_model(section)
     A = section.matrices("A")
     N, n = A.shape[0], A.shape[1]
     if A.shape[2] != n:

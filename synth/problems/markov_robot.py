@@ -426,6 +426,55 @@ def build_matrices(rm: RobotMarkov, designs: dict, dt: float):
     return A, B, Q, R
 
 
+@dataclass(frozen=True)
+class ContinuousMatrices:
+    """The data of the continuous MJLS (6.12) of every Markov state (stacks over N)."""
+
+    A: np.ndarray
+    B: np.ndarray
+    W: np.ndarray
+    C1: np.ndarray
+    D1: np.ndarray
+    C2: np.ndarray
+    D2: np.ndarray
+
+
+def continuous_matrices(rm: RobotMarkov, designs: dict, noise: float) -> ContinuousMatrices:
+    """The continuous model (6.12) of every Markov state for the output feedback of Sect. 6.5
+    (Sects. 6.6.3, 6.6.5), from Eq. (6.4) without the hold (6.5):
+
+    - A_i, B_i: Ã, B̃ of (6.4) with the proportional-only pre-compensation (K_D of the phase,
+      zero in the book), padded with zeros: the uncontrolled joints have ẋ = 0, the
+      continuous form of the identity padding of the held model;
+    - w = (torque disturbance, sensor noise): W_i = [B_i, 0], D2_i = [0, ``noise`` I];
+    - y = positions of the phase's controlled joints: C2_i = [diag(mask_i), 0], so that no
+      state the model keeps constant (the uncontrolled joints, which do move) is fed back;
+    - z = (C̃ x, D̃ u) of (6.4): C1_i = α on the controlled positions, D1_i = [0; βI].
+
+    The all-passive state has A = 0, B = 0, C1 = 0, C2 = 0 and D1 = [0; I].
+    """
+    n = rm.robot.n
+    N = rm.state_block.size
+    A, B = np.zeros((N, 2 * n, 2 * n)), np.zeros((N, 2 * n, n))
+    C1, D1 = np.zeros((N, 2 * n, 2 * n)), np.zeros((N, 2 * n, n))
+    C2 = np.zeros((N, n, 2 * n))
+    for s, (b, p) in enumerate(zip(rm.state_block, rm.state_point)):
+        block = rm.blocks[b]
+        if block.phase is None:
+            D1[s, n:] = np.eye(n)
+            continue
+        design = designs[block.name]
+        lin = phase_linearization(rm.robot, block.phase, rm.points[p], design)
+        A[s], B[s] = padded(block.phase, lin.A, lin.B, "zero")
+        controlled = list(block.phase.controlled)
+        C1[s, controlled, controlled] = design.alpha
+        C2[s, controlled, controlled] = 1.0
+        D1[s, n:] = design.beta * np.eye(n)
+    W = np.concatenate([B, np.zeros((N, 2 * n, n))], axis=2)
+    D2 = np.tile(np.hstack([np.zeros((n, n)), noise * np.eye(n)]), (N, 1, 1))
+    return ContinuousMatrices(A, B, W, C1, D1, C2, D2)
+
+
 def robot_simulation(root: Section, rm: RobotMarkov, dt: float) -> SimulationPlan | None:
     """The spec's ``simulation:`` cases for the robot form, run under the robot Markov law at
     the model's period ``dt`` (which must be a multiple of every case's step)."""

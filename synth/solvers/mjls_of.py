@@ -31,18 +31,30 @@ margin the LMIs are imposed strictly, and [[Y, I], [I, X]] > 0 makes Y_i⁻¹ �
 conditioning of (Y_i⁻¹ − X_i)⁻¹ in the formulas, with X_i, Y_i capped at their stage-1 size
 (the back-off of :mod:`synth.solvers.lpv_of`).  The controller is rebuilt at
 (1 + RECONSTRUCTION_SLACK) times the LMIs' level, where both LMIs only get more negative.
+
+Balanced units (:class:`Balance`).  The LMIs may be solved for the same problem in other
+units: x = T x̄, u = D_u ū, y = D_y ȳ (diagonal, powers of 2) and z̄ = z/s, so that
+Ā_i = T⁻¹A_iT, B̄_i = T⁻¹B_iD_u, W̄_i = T⁻¹W_i, C̄1_i = C1_iT/s, D̄1_i = D1_iD_u/s,
+C̄2_i = D_y⁻¹C2_iT, D̄2_i = D_y⁻¹D2_i.  A controller (Āc, B̄c, C̄c) of level γ̄ for those
+data is (Āc, B̄cD_y⁻¹, D_uC̄c) of level sγ̄ for the model (the closed-loop z, w are the same
+signals up to the factor s), so the feasible set is unchanged and only the conditioning
+changes.  On the robot models of Sect. 6.6.3 (entries of B up to 265, α = 50, β = 100,
+γ ≈ 10³) the unscaled LMIs end in a numerical error of both solvers already for one
+Markov state, and solve in balanced units (measured in ``docs/results.md``).  The variables
+X, Y, L, F are those of the balanced problem.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
 from synth.errors import InfeasibleError
 from synth.problems.markov import ContinuousMarkovModel
-from synth.solvers.lmi_core import (LMIStack, from_coords, lmi_groups, sandwich, solve_two_stage,
-                                    sym_basis, unit, unit_basis)
+from synth.solvers.lmi_core import (LMIStack, balance_states, from_coords, lmi_groups, sandwich,
+                                    solve_two_stage, sym_basis, unit, unit_basis)
 
 #: The controller is rebuilt at this relative margin above the level the LMIs were solved at.
 RECONSTRUCTION_SLACK = 1e-3
@@ -57,10 +69,62 @@ def _t(M: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True)
+class Balance:
+    """The units the LMIs are solved in (module docstring): ``state`` T (n,), ``input``
+    D_u (r,), ``output`` D_y (q,) as diagonals, and the scale ``z`` = s of z."""
+
+    state: np.ndarray
+    input: np.ndarray
+    output: np.ndarray
+    z: float
+
+    @staticmethod
+    def identity(model: ContinuousMarkovModel) -> "Balance":
+        """The model's own units."""
+        n, r, q = model.A.shape[1], model.B.shape[2], model.C2.shape[1]
+        return Balance(np.ones(n), np.ones(r), np.ones(q), 1.0)
+
+
+def _power_of_2(x: np.ndarray) -> np.ndarray:
+    return 2.0 ** np.round(np.log2(np.maximum(x, 1e-300)))
+
+
+def balance_of(model: ContinuousMarkovModel) -> Balance:
+    """Balanced units of ``model``: T from :func:`synth.solvers.lmi_core.balance_states` on
+    (A, [B W], [C1; C2]); D_u making every column of B̄ of largest entry ≈ 1, D_y every row
+    of C̄2; s = the largest entry of [C1 D1] (powers of 2, so that scaling is exact).
+    An input or output that is zero in every mode keeps its unit."""
+    m = model
+    d = balance_states(m.A, np.concatenate([m.B, m.W], axis=2), np.concatenate([m.C1, m.C2], axis=1))
+    col = np.max(np.abs(m.B / d[None, :, None]), axis=(0, 1))
+    row = np.max(np.abs(m.C2 * d), axis=(0, 2))
+    du = np.where(col > 0, 1.0 / _power_of_2(col), 1.0)
+    dy = np.where(row > 0, _power_of_2(row), 1.0)
+    top = max(float(np.max(np.abs(m.C1))), float(np.max(np.abs(m.D1))))
+    return Balance(d, du, dy, float(_power_of_2(np.array(top))) if top > 0 else 1.0)
+
+
+def balanced(model: ContinuousMarkovModel, b: Balance) -> ContinuousMarkovModel:
+    """The model in the units ``b`` (module docstring)."""
+    m, T = model, b.state
+    return dataclasses.replace(
+        m, A=m.A * T[None, None, :] / T[None, :, None], B=m.B / T[None, :, None] * b.input,
+        W=m.W / T[None, :, None], C1=m.C1 * T / b.z, D1=m.D1 * b.input / b.z,
+        C2=m.C2 * T / b.output[:, None], D2=m.D2 / b.output[:, None])
+
+
+def unbalanced_controller(Ac, Bc, Cc, b: Balance):
+    """A controller of the balanced problem in the model's units: (Ac, Bc D_y⁻¹, D_u Cc)."""
+    return Ac, Bc / b.output[None, None, :], Cc * b.input[None, :, None]
+
+
+@dataclass(frozen=True)
 class OFDesign:
-    """The LMI variables X, Y (N, n, n), L (N, n, q), F (N, r, n) of the design point, the
-    LMIs' level ``gamma_lmi`` there, the optimum ``gamma_opt`` of stage 1, the level
-    ``gamma`` the controller (Ac, Bc, Cc) was rebuilt at, and the solver statuses."""
+    """The LMI variables X, Y (N, n, n), L (N, n, q), F (N, r, n) of the design point (in
+    the units ``balance``), the LMIs' level ``gamma_lmi`` there, the optimum ``gamma_opt``
+    of stage 1, the level ``gamma`` the controller (Ac, Bc, Cc) was rebuilt at (all three
+    levels in the model's units, s times the balanced ones), the controller in the model's
+    units and the solver statuses."""
 
     X: np.ndarray
     Y: np.ndarray
@@ -73,6 +137,7 @@ class OFDesign:
     Bc: np.ndarray
     Cc: np.ndarray
     status: tuple[str, ...]
+    balance: Balance
 
 
 @dataclass(frozen=True)
@@ -167,12 +232,14 @@ def controller(model: ContinuousMarkovModel, X, Y, L, F, gamma: float):
 
 
 def output_feedback(model: ContinuousMarkovModel, *, backoff: float = 1.05, margin: float = 1e-7,
-                    solver: str = "auto", gamma: float | None = None) -> OFDesign:
+                    solver: str = "auto", gamma: float | None = None,
+                    balance: Balance | None = None) -> OFDesign:
     """The smallest γ of the LMIs (stage 1) and a well-conditioned design within
     ``backoff``·γ_opt (stage 2), with the controller rebuilt from it.
 
     ``gamma``: design at that level instead (as Sect. 6.6.3 does): stage 2 fixes the LMIs'
     γ² so that the controller is rebuilt at exactly ``gamma``; ``backoff`` is unused.
+    ``balance``: solve in those units (module docstring; None: the model's own).
 
     Raises
     ------
@@ -180,6 +247,9 @@ def output_feedback(model: ContinuousMarkovModel, *, backoff: float = 1.05, marg
         The LMIs have no solution (no mode-dependent controller makes the loop mean-square
         stable), see ``ADVICE``; or ``gamma`` is not above the LMIs' optimum γ_opt.
     """
+    b = Balance.identity(model) if balance is None else balance
+    model = balanced(model, b)
+    gamma = None if gamma is None else gamma / b.z
     main, caps, lay = of_lmis(model)
     N, n = model.A.shape[0], model.A.shape[1]
     q, r = model.C2.shape[1], model.B.shape[2]
@@ -200,8 +270,8 @@ def output_feedback(model: ContinuousMarkovModel, *, backoff: float = 1.05, marg
             g_min = g_max = (gamma / (1 + RECONSTRUCTION_SLACK)) ** 2
             if not v1[lay.ig] < g_max:
                 raise InfeasibleError(
-                    f"MJLS output feedback LMIs (Sect. 6.5) are infeasible at gamma = {gamma:g}: "
-                    f"the smallest level they admit is {np.sqrt(v1[lay.ig]) * (1 + RECONSTRUCTION_SLACK):.6g}; "
+                    f"MJLS output feedback LMIs (Sect. 6.5) are infeasible at gamma = {gamma * b.z:g}: "
+                    f"the smallest level they admit is {np.sqrt(v1[lay.ig]) * (1 + RECONSTRUCTION_SLACK) * b.z:.6g}; "
                     "raise gamma or drop it to design near the optimum")
         return [(lay.it, 0.0, None), (lay.ig, g_min, g_max), (lay.iu, None, SCALE_ROOM * u1)]
 
@@ -214,9 +284,9 @@ def output_feedback(model: ContinuousMarkovModel, *, backoff: float = 1.05, marg
     X, Y, L, F = variables(res.v)
     gamma_lmi = float(np.sqrt(res.v[lay.ig]))
     gamma = gamma_lmi * (1 + RECONSTRUCTION_SLACK)
-    Ac, Bc, Cc = controller(model, X, Y, L, F, gamma)
-    return OFDesign(X, Y, L, F, gamma_lmi, float(np.sqrt(res.v1[lay.ig])), gamma, Ac, Bc, Cc,
-                    tuple(res.status))
+    Ac, Bc, Cc = unbalanced_controller(*controller(model, X, Y, L, F, gamma), b)
+    return OFDesign(X, Y, L, F, gamma_lmi * b.z, float(np.sqrt(res.v1[lay.ig])) * b.z,
+                    gamma * b.z, Ac, Bc, Cc, tuple(res.status), b)
 
 
 def lmi_max_eigs(model: ContinuousMarkovModel, X, Y, L, F, gamma: float) -> dict:
