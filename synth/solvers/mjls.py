@@ -53,6 +53,8 @@ DIVERGED = 1e150
 SCHUR_MIN_MODES = 64
 #: Largest N·n² for which r_σ is computed from the dense operator matrix (else ARPACK).
 DENSE_LIMIT = 800
+#: Largest N·n² whose radius is computed densely when ARPACK does not converge.
+DENSE_FALLBACK = 4000
 
 
 def _t(M: np.ndarray) -> np.ndarray:
@@ -113,9 +115,12 @@ def ms_spectral_radius(A: np.ndarray, P: np.ndarray) -> SpectralRadius:
     try:
         vals = eigs(op, k=1, which="LM", v0=v0, tol=1e-12, maxiter=20 * size,
                     return_eigenvectors=False)
-    except ArpackNoConvergence as exc:          # pragma: no cover - ARPACK's own failure
+    except ArpackNoConvergence as exc:
         vals = exc.eigenvalues
         if len(vals) == 0:
+            if size <= DENSE_FALLBACK:      # eigenvalues clustered at r_σ (slow padded states)
+                return SpectralRadius(float(np.max(np.abs(np.linalg.eigvals(
+                    second_moment_matrix(A, P))))), "dense")
             raise np.linalg.LinAlgError("ARPACK did not converge on the second-moment operator")
     return SpectralRadius(float(np.max(np.abs(vals))), "arpack")
 

@@ -161,3 +161,23 @@ def test_bad_robot_form_exits_2_naming_the_key(capsys, tmp_path, case):
     assert code == 2, err
     assert_one_line(err, words, f"'{key}'")
     assert_empty(out)
+
+
+def test_sampled_radius_falls_back_to_the_dense_operator_when_arpack_fails(monkeypatch):
+    # the held robot loops have eigenvalues clustered at r_σ (slow padded states), where
+    # ARPACK may not converge: the radius then comes from all eigenvalues of the operator
+    from scipy.sparse.linalg import ArpackNoConvergence
+
+    from synth.solvers import mjls as core
+    rng = np.random.default_rng(5)
+    A = 0.3 * rng.standard_normal((4, 15, 15))           # N n² = 900 > DENSE_LIMIT
+    P = np.full((4, 4), 0.25)
+
+    def fails(*args, **kwargs):
+        raise ArpackNoConvergence("no convergence", np.array([]), np.array([]))
+    monkeypatch.setattr(core, "eigs", fails)
+    r = core.ms_spectral_radius(A, P)
+    # independent: the second-moment operator as Kronecker products, Σ_j p_ij A_iᵀ ⊗ A_iᵀ
+    big = np.block([[P[i, j] * np.kron(A[i].T, A[i].T) for j in range(4)] for i in range(4)])
+    assert r.method == "dense"
+    assert r.value == pytest.approx(np.max(np.abs(np.linalg.eigvals(big))), rel=1e-10)
