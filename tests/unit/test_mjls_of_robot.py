@@ -181,3 +181,24 @@ def test_sampled_radius_falls_back_to_the_dense_operator_when_arpack_fails(monke
     big = np.block([[P[i, j] * np.kron(A[i].T, A[i].T) for j in range(4)] for i in range(4)])
     assert r.method == "dense"
     assert r.value == pytest.approx(np.max(np.abs(np.linalg.eigvals(big))), rel=1e-10)
+
+
+def test_paa_pap_rate_matrix_has_the_diagonal_printed_in_sect_6_6_5():
+    # 6 phases x 8 points: the diagonal -0.76, -0.79, -0.79, -0.76, -0.82, -0.82 of Sect. 6.6.5
+    # and its block pattern (Lambda_f from AAA to PAA_u and PAP_u1, from PAA_u to PAP_u1 and
+    # from PAA_l to PAP_u2; Lambda_s between the phases of a configuration)
+    spec = yaml.safe_load((Path(__file__).resolve().parents[2] / "specs" / "ch6_paa_pap_of.yaml").read_text())
+    m = read(with_changes(spec, (("model", "joint_ranges"), [[0, 20], [-20, 0], [0, 20]]),
+                          (("model", "sector"), 10))).model
+    assert m.N == 48
+    np.testing.assert_allclose(np.diag(m.Lambda).reshape(6, 8),
+                               np.repeat([[-0.76], [-0.79], [-0.79], [-0.76], [-0.82], [-0.82]], 8, axis=1),
+                               rtol=0, atol=1e-14)
+    f, s_ = 0.1, 0.2
+    pattern = np.array([[0, f, 0, f, 0, 0], [0, 0, s_, f, 0, 0], [0, s_, 0, 0, f, 0],
+                        [0, 0, 0, 0, s_, 0], [0, 0, 0, s_, 0, s_], [0, 0, 0, s_, s_, 0]])
+    blocks = m.Lambda.reshape(6, 8, 6, 8).transpose(0, 2, 1, 3)
+    for a in range(6):
+        for b in range(6):
+            if a != b:
+                np.testing.assert_allclose(blocks[a, b], pattern[a, b] * np.eye(8), rtol=0, atol=1e-15)
