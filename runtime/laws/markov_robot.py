@@ -18,7 +18,10 @@ x = [q − q^d; q̇ − q̇^d] over the phase's controlled joints (zero elsewher
 the model was linearized in (``synth.problems.markov_robot``).  The linear model's input is
 the active joints' torque τ_a of Eq. (6.3) itself, the coupling through the free passive
 joint being inside M̄, so no further torque map is applied; no torque is commanded at a
-joint without a working actuator.
+joint without a working actuator.  The output feedback of Sect. 6.5 in the robot form
+(``mjls_of``, Sects. 6.6.3, 6.6.5) selects the state the same way and runs the held dynamic
+controller of that state on the controlled joints' position errors
+(:class:`RobotMarkovOutputFeedback`).
 """
 
 from __future__ import annotations
