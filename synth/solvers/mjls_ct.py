@@ -30,8 +30,12 @@ DENSE_LIMIT = 1500
 NEWTON_MAX = 60
 #: An iterate this much larger than CᵀC has diverged (γ below the norm).
 DIVERGED = 1e12
-#: Relative residual at which Newton's method stops.
+#: Relative step at which Newton's method stops.
 NEWTON_TOL = 1e-12
+#: Relative Riccati residual at which it stops too: on the robot loops (P up to 1e4) the
+#: steps jitter at 1e-11 relative and never meet NEWTON_TOL, and every γ above the norm ran
+#: the NEWTON_MAX steps (``docs/results.md``).
+NEWTON_RESIDUAL = 1e-11
 
 
 def _t(M: np.ndarray) -> np.ndarray:
@@ -136,8 +140,11 @@ def bounded_real_riccati(A, B, C, Lam, gamma: float) -> BoundedReal:
         P = P_next
         if np.min(np.linalg.eigvalsh(P)) < -1e-9 * max(1.0, float(np.max(np.abs(P)))):
             break
-        if step <= NEWTON_TOL * max(scale, float(np.max(np.abs(P)))):
+        size = max(scale, float(np.max(np.abs(P))))
+        if step <= NEWTON_TOL * size:
             break
+        if float(np.max(np.abs(riccati_residual(A, B, C, Lam, gamma, P)))) <= NEWTON_RESIDUAL * size:
+            break                               # at the rounding floor: the steps only jitter
     res = riccati_residual(A, B, C, Lam, gamma, P)
     residual = float(np.max(np.abs(res))) / max(scale, float(np.max(np.abs(P))))
     min_eig = float(np.min(np.linalg.eigvalsh(P)))

@@ -202,3 +202,28 @@ def test_paa_pap_rate_matrix_has_the_diagonal_printed_in_sect_6_6_5():
         for b in range(6):
             if a != b:
                 np.testing.assert_allclose(blocks[a, b], pattern[a, b] * np.eye(8), rtol=0, atol=1e-15)
+
+
+def test_newton_stops_at_the_rounding_floor_with_the_are_solution():
+    # a badly scaled one-mode loop near its norm (P up to 1e9): the stabilizing solution of
+    # AᵀP + PA + CᵀC + γ⁻²PBBᵀP = 0 against scipy's ARE solver (R = -γ² I), reached in 8
+    # steps; on the step rule alone the steps jitter at the rounding floor for NEWTON_MAX
+    from scipy.linalg import solve_continuous_are
+    rng = np.random.default_rng(3)
+    n = 12
+    A = rng.standard_normal((n, n))
+    A -= (np.max(np.linalg.eigvals(A).real) + 0.01) * np.eye(n)
+    T = np.diag(2.0 ** rng.integers(-6, 7, n))
+    A = np.linalg.solve(T, A @ T)
+    B, C = np.linalg.solve(T, rng.standard_normal((n, 3))), 1e4 * rng.standard_normal((2, n)) @ T
+    Lam = np.zeros((1, 1))
+    gamma = 1.001 * ct.hinf_norm(A[None], B[None], C[None], Lam, 1e9, 1e-9)
+    brl = ct.bounded_real_riccati(A[None], B[None], C[None], Lam, gamma)
+    ref = solve_continuous_are(A, B, C.T @ C, -gamma ** 2 * np.eye(3))
+    assert brl.holds and brl.iterations <= 10
+    # near γ* the solution is ill-conditioned (A + γ⁻²BBᵀP has abscissa -4.5e-4): equal to
+    # 1e-5 of |P|, and ours has the smaller residual (9e-15 against scipy's 9e-10)
+    np.testing.assert_allclose(brl.P[0], ref, rtol=0, atol=1e-5 * np.abs(ref).max())
+    res = [np.abs(ct.riccati_residual(A[None], B[None], C[None], Lam, gamma, P[None])).max()
+           for P in (brl.P, ref[None])]
+    assert res[0] <= 1e-3 * res[1]
