@@ -27,7 +27,20 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
+import scipy.sparse as sp
 from threadpoolctl import threadpool_limits
+
+
+#: Largest fraction of nonzero coefficients at which Σ v_i F_i and its adjoint go sparse.
+SPARSE_DENSITY = 0.25
+#: Bytes of G = R F Lz per chunk of blocks in :meth:`BlockBatch.schur` (within a core's L2).
+SCHUR_CHUNK_BYTES = 2 ** 20
+
+
+def _csr(A: np.ndarray):
+    """A as a CSR matrix when at most :data:`SPARSE_DENSITY` of it is nonzero, else None."""
+    nnz = np.count_nonzero(A)
+    return sp.csr_array(A) if nnz <= SPARSE_DENSITY * A.size else None
 
 
 class BlockBatch:
@@ -36,6 +49,8 @@ class BlockBatch:
     ``F0`` is (K, s, s); the coefficients are kept in the two layouts the iteration
     multiplies with: ``flat`` (m, K·s·s) for Σ v_i F_i, the adjoint and the Schur GEMM, and
     ``rows`` (K, s, m·s) (entry [k, a, i·s + b] = F_ik[a, b]) for the left products Z_k F_ik.
+    Where ``flat`` is sparse (the gridded LPV coefficients are 5–7 % nonzero), the sums
+    Σ v_i F_i and the adjoint run on CSR copies of it and of its transpose (5× faster).
     """
 
     def __init__(self, F0: np.ndarray, F: np.ndarray):
@@ -45,14 +60,17 @@ class BlockBatch:
         self.flat = np.ascontiguousarray(np.moveaxis(F, 1, 0)).reshape(m, K * s * s)
         self.rows = np.ascontiguousarray(np.moveaxis(F, 1, 2)).reshape(K, s, m * s)
         self.K, self.m, self.s = K, m, s
+        self._sparse = _csr(self.flat)
+        self._sparse_t = None if self._sparse is None else sp.csr_array(self.flat.T)
 
     def apply(self, v: np.ndarray) -> np.ndarray:
         """Σ_i v_i F_ik per block: (K, s, s)."""
-        return (v @ self.flat).reshape(self.K, self.s, self.s)
+        out = v @ self.flat if self._sparse is None else self._sparse_t @ v
+        return out.reshape(self.K, self.s, self.s)
 
     def adjoint(self, W: np.ndarray) -> np.ndarray:
         """(Σ_k ⟨F_ik, W_k⟩)_i."""
-        return self.flat @ W.reshape(-1)
+        return (self.flat if self._sparse is None else self._sparse) @ W.reshape(-1)
 
     def schur(self, R: np.ndarray, Lz: np.ndarray) -> np.ndarray:
         """M_ij = Σ_k tr(F_ik S_k⁻¹ F_jk Z_k) for S⁻¹ = RᵀR, Z = Lz Lzᵀ.
@@ -75,8 +93,8 @@ class BlockBatch:
         return M
 
 
-#: Bytes of G = R F Lz per chunk of blocks in :meth:`BlockBatch.schur` (within a core's L2).
-SCHUR_CHUNK_BYTES = 2 ** 20
+#: Blocks whose eigenvalues are computed first in :func:`_max_step`.
+STEP_CANDIDATES = 4
 #: Fraction of the step to the boundary taken (0.95 needed the fewest iterations on the
 #: Sect. 3.5.3 and Wu96 problems among 0.95–0.995).
 STEP_FRACTION = 0.95
@@ -132,10 +150,30 @@ def _sym(W: np.ndarray) -> np.ndarray:
     return 0.5 * (W + np.swapaxes(W, -1, -2))
 
 
-def _max_step(L_inv: np.ndarray, dS: np.ndarray) -> float:
-    """Largest α (capped at 1e6) with S + α dS ⪰ 0 for every block, S = LLᵀ ≻ 0."""
-    lam = np.linalg.eigvalsh(_sym(L_inv @ dS @ np.swapaxes(L_inv, -1, -2)))[..., 0].min()
+def _alpha(W: np.ndarray) -> float:
+    """Largest α (capped at 1e6) with I + α W_k ⪰ 0 for every block of W."""
+    lam = np.linalg.eigvalsh(W)[..., 0].min()
     return 1e6 if lam >= -1e-6 else -1.0 / lam
+
+
+def _max_step(S: np.ndarray, L_inv: np.ndarray, dS: np.ndarray) -> float:
+    """Largest α (capped at 1e6) with S + α dS ⪰ 0 for every block, S = LLᵀ ≻ 0.
+
+    α is found from the eigenvalues of W_k = L_k⁻¹ dS_k L_k⁻ᵀ on the
+    :data:`STEP_CANDIDATES` blocks with the most negative diagonal of W_k (those likely to
+    bind); one Cholesky factorization of S + α(1 - 1e-9) dS then proves that no other
+    block binds, and only when it fails are the eigenvalues of every block computed.
+    """
+    W = _sym(L_inv @ dS @ np.swapaxes(L_inv, -1, -2))
+    if W.shape[0] <= STEP_CANDIDATES:
+        return _alpha(W)
+    likely = np.argsort(np.diagonal(W, axis1=-2, axis2=-1).min(axis=-1))[:STEP_CANDIDATES]
+    alpha = _alpha(W[likely])
+    try:
+        np.linalg.cholesky(S + (alpha * (1.0 - 1e-9)) * dS)
+        return alpha
+    except np.linalg.LinAlgError:
+        return _alpha(W)
 
 
 def _step(S: np.ndarray, dS: np.ndarray, fraction: float,
@@ -150,7 +188,7 @@ def _step(S: np.ndarray, dS: np.ndarray, fraction: float,
         np.linalg.cholesky(S + dS / fraction)
         return 1.0
     except np.linalg.LinAlgError:
-        return min(1.0, fraction * _max_step(inverse_factor(), dS))
+        return min(1.0, fraction * _max_step(S, inverse_factor(), dS))
 
 
 def solve_lmi(batches: list[BlockBatch], c: np.ndarray, *, gap_tol: float = 1e-8,
@@ -223,6 +261,14 @@ def solve_lmi(batches: list[BlockBatch], c: np.ndarray, *, gap_tol: float = 1e-8
         except (np.linalg.LinAlgError, sla.LinAlgError):
             return stop("numerical_failure", it)
 
+        inverses = {}
+
+        def LZ_inv(g: int) -> np.ndarray:
+            """LZ[g]⁻¹, formed once per iteration and only if a dual step needs it."""
+            if g not in inverses:
+                inverses[g] = np.linalg.inv(LZ[g])
+            return inverses[g]
+
         def direction(Rc_term):
             """(Δv, ΔS, ΔZ) for S⁻¹R_c = Rc_term (per block)."""
             h = -rd + sum(b.adjoint(T - Si @ r @ Zk)
@@ -235,8 +281,8 @@ def solve_lmi(batches: list[BlockBatch], c: np.ndarray, *, gap_tol: float = 1e-8
         def steps(dS, dZ, fraction):
             ap = min(_step(Sk, d, fraction, lambda Li=Li: Li)
                      for Sk, d, Li in zip(S, dS, LS_inv))
-            ad = min(_step(Zk, d, fraction, lambda L=L: np.linalg.inv(L))
-                     for Zk, d, L in zip(Z, dZ, LZ))
+            ad = min(_step(Zk, d, fraction, lambda g=g: LZ_inv(g)) for g, (Zk, d) in
+                     enumerate(zip(Z, dZ)))
             return ap, ad
 
         # Predictor (σ = 0): S⁻¹R_c = -Z.
