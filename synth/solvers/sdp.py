@@ -39,8 +39,7 @@ SCHUR_CHUNK_BYTES = 2 ** 20
 
 def _csr(A: np.ndarray):
     """A as a CSR matrix when at most :data:`SPARSE_DENSITY` of it is nonzero, else None."""
-    nnz = np.count_nonzero(A)
-    return sp.csr_array(A) if nnz <= SPARSE_DENSITY * A.size else None
+    return sp.csr_array(A) if np.count_nonzero(A) <= SPARSE_DENSITY * A.size else None
 
 
 class BlockBatch:
@@ -53,15 +52,17 @@ class BlockBatch:
     Σ v_i F_i and the adjoint run on CSR copies of it and of its transpose (5× faster).
     """
 
-    def __init__(self, F0: np.ndarray, F: np.ndarray):
-        """``F0`` (K, s, s), ``F`` (K, m, s, s)."""
-        K, m, s, _ = F.shape
+    def __init__(self, F0: np.ndarray, flat: np.ndarray):
+        """``F0`` (K, s, s), ``flat`` (m, K·s·s): row i is F_1i, …, F_Ki flattened."""
+        K, s, _ = F0.shape
+        m = flat.shape[0]
         self.F0 = np.ascontiguousarray(F0, float)
-        self.flat = np.ascontiguousarray(np.moveaxis(F, 1, 0)).reshape(m, K * s * s)
-        self.rows = np.ascontiguousarray(np.moveaxis(F, 1, 2)).reshape(K, s, m * s)
+        self.flat = np.ascontiguousarray(flat, float)
+        self.rows = np.ascontiguousarray(
+            self.flat.reshape(m, K, s, s).transpose(1, 2, 0, 3)).reshape(K, s, m * s)
         self.K, self.m, self.s = K, m, s
         self._sparse = _csr(self.flat)
-        self._sparse_t = None if self._sparse is None else sp.csr_array(self.flat.T)
+        self._sparse_t = None if self._sparse is None else self._sparse.T.tocsr()
 
     def apply(self, v: np.ndarray) -> np.ndarray:
         """Σ_i v_i F_ik per block: (K, s, s)."""
@@ -122,12 +123,11 @@ def batches_from_rows(groups, eps, fixed: dict[int, float]) -> list[BlockBatch]:
     in the variables not in ``fixed`` (index -> value), which are substituted."""
     out = []
     for (rows, K, s), e in zip(groups, eps):
-        T = rows.reshape(K, s, s, -1)
-        free = [i for i in range(T.shape[-1] - 1) if i not in fixed]
-        F0 = T[..., 0] - e * np.eye(s)
+        free = [i for i in range(rows.shape[1] - 1) if i not in fixed]
+        F0 = rows[:, 0].reshape(K, s, s) - e * np.eye(s)
         for i, value in fixed.items():
-            F0 = F0 + value * T[..., i + 1]
-        out.append(BlockBatch(F0, np.moveaxis(T[..., [i + 1 for i in free]], -1, 1)))
+            F0 = F0 + value * rows[:, i + 1].reshape(K, s, s)
+        out.append(BlockBatch(F0, np.ascontiguousarray(rows.T)[[i + 1 for i in free]]))
     return out
 
 
@@ -143,7 +143,7 @@ def bound_batch(bounds, nv: int) -> BlockBatch | None:
                 coef.append(row)
     if not f0:
         return None
-    return BlockBatch(np.array(f0).reshape(-1, 1, 1), np.array(coef).reshape(-1, nv, 1, 1))
+    return BlockBatch(np.array(f0).reshape(-1, 1, 1), np.array(coef).T)
 
 
 def _sym(W: np.ndarray) -> np.ndarray:
