@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from synth.solvers.lmi_core import cvx_problem
-from synth.solvers.sdp import minimize
+from synth.solvers.sdp import BlockBatch, _max_step, _step, minimize
 
 
 def _group(F0: np.ndarray, F: np.ndarray):
@@ -92,3 +92,81 @@ def test_unattained_infimum_returns_a_feasible_point_marked_inaccurate():
     t, x = res.v
     assert 0.0 < t < 1e-3 and t * x >= 1.0 - 1e-12
     assert res.gap == pytest.approx(t, rel=1e-2)        # the gap it reports is the true one
+
+
+def _random_batch(rng, K=30, m=7, s=5, density=0.1):
+    """A BlockBatch with sparse random symmetric coefficients (CSR path) and F0 = I."""
+    F = _sym(rng, m, K, s, s) * (rng.random((m, K, s, s)) < density)
+    F = 0.5 * (F + np.swapaxes(F, -1, -2))
+    return BlockBatch(np.broadcast_to(np.eye(s), (K, s, s)).copy(), F.reshape(m, -1)), F
+
+
+def _spd(rng, K, s):
+    A = rng.standard_normal((K, s, s))
+    return A @ np.swapaxes(A, -1, -2) + 0.1 * np.eye(s)
+
+
+def test_block_operations_match_their_definitions():
+    # Σ v_i F_ik, its adjoint and the Schur complement Σ_k tr(F_ik S⁻¹ F_jk Z) against einsum
+    # on the definitions (the batch is sparse: the CSR path runs).
+    rng = np.random.default_rng(7)
+    b, F = _random_batch(rng)
+    assert b._sparse is not None
+    v, W = rng.standard_normal(b.m), rng.standard_normal((b.K, b.s, b.s))
+    np.testing.assert_allclose(b.apply(v), np.einsum("i,ikab->kab", v, F), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(b.adjoint(W), np.einsum("ikab,kab->i", F, W), rtol=0, atol=1e-12)
+    S, Z = _spd(rng, b.K, b.s), _spd(rng, b.K, b.s)
+    M = np.einsum("ikab,kbc,jkcd,kda->ij", F, np.linalg.inv(S), F, Z)
+    R = np.linalg.inv(np.linalg.cholesky(S))
+    got = b.schur(R, np.linalg.cholesky(Z))
+    np.testing.assert_allclose(got, M, rtol=1e-11, atol=1e-11 * np.abs(M).max())
+
+
+def test_schur_chunks_cover_every_block(monkeypatch):
+    # Chunks of 1, 7 and all blocks give the same Schur complement.
+    import synth.solvers.sdp as sdp
+    rng = np.random.default_rng(8)
+    b, _ = _random_batch(rng, K=23)
+    R = np.linalg.inv(np.linalg.cholesky(_spd(rng, b.K, b.s)))
+    Lz = np.linalg.cholesky(_spd(rng, b.K, b.s))
+    out = []
+    for blocks in (1, 7, b.K):
+        monkeypatch.setattr(sdp, "SCHUR_CHUNK_BYTES", 8 * b.m * b.s ** 2 * blocks)
+        out.append(b.schur(R, Lz))
+    np.testing.assert_allclose(out[0], out[2], rtol=1e-13, atol=1e-13 * np.abs(out[2]).max())
+    np.testing.assert_allclose(out[1], out[2], rtol=1e-13, atol=1e-13 * np.abs(out[2]).max())
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_step_length_is_the_boundary_of_every_block(seed):
+    # α_max from the likely blocks + one Cholesky proof equals the bisection on the smallest
+    # eigenvalue of S + α dS over all blocks, and the full-step test agrees with it.
+    rng = np.random.default_rng(seed)
+    K, s = 40, 6
+    S = _spd(rng, K, s)
+    dS = _sym(rng, K, s, s) * rng.random((K, 1, 1)) ** 4      # a few blocks dominate
+    L_inv = np.linalg.inv(np.linalg.cholesky(S))
+    alpha = _max_step(S, L_inv, dS)
+    lam = lambda a: np.linalg.eigvalsh(S + a * dS)[:, 0].min()  # noqa: E731
+    lo, hi = 0.0, 1e3
+    for _ in range(200):
+        lo, hi = ((lo + hi) / 2, hi) if lam((lo + hi) / 2) > 0 else (lo, (lo + hi) / 2)
+    assert alpha == pytest.approx(lo, rel=1e-8)
+    for fraction in (1.0, 0.95):
+        expected = min(1.0, fraction * lo)
+        for scale in (0.5 * lo, 2.0 * lo):          # a full step and a partial one
+            got = _step(S, dS * lo / scale, fraction, lambda: L_inv)
+            assert got == pytest.approx(min(1.0, fraction * scale), rel=1e-8)
+        assert _step(S, dS, fraction, lambda: L_inv) == pytest.approx(expected, rel=1e-8)
+
+
+def test_step_length_when_the_binding_block_has_a_positive_diagonal():
+    # The binding block's diagonal is positive (λ_min = 0.1 - 10 from its off-diagonal), the
+    # most negative diagonals are elsewhere (λ_min = -0.5): the Cholesky proof fails and every
+    # block's eigenvalues decide, α = 1 / 9.9.
+    S = np.broadcast_to(np.eye(2), (9, 2, 2)).copy()
+    dS = np.broadcast_to(np.diag([-0.5, 1.0]), (9, 2, 2)).copy()
+    dS[3] = [[0.1, 10.0], [10.0, 0.1]]
+    assert _max_step(S, np.eye(2), dS) == pytest.approx(1 / 9.9, rel=1e-14)
+    dS[3] = np.diag([2.0, 3.0])                        # now a candidate block binds: α = 2
+    assert _max_step(S, np.eye(2), dS) == pytest.approx(2.0, rel=1e-14)
