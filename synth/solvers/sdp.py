@@ -95,7 +95,7 @@ class BlockBatch:
 
 
 #: Blocks whose eigenvalues are computed first in :func:`_max_step`.
-STEP_CANDIDATES = 4
+STEP_CANDIDATES = 8
 #: Fraction of the step to the boundary taken (0.95 needed the fewest iterations on the
 #: Sect. 3.5.3 and Wu96 problems among 0.95–0.995).
 STEP_FRACTION = 0.95
@@ -159,15 +159,21 @@ def _alpha(W: np.ndarray) -> float:
 def _max_step(S: np.ndarray, L_inv: np.ndarray, dS: np.ndarray) -> float:
     """Largest α (capped at 1e6) with S + α dS ⪰ 0 for every block, S = LLᵀ ≻ 0.
 
-    α is found from the eigenvalues of W_k = L_k⁻¹ dS_k L_k⁻ᵀ on the
-    :data:`STEP_CANDIDATES` blocks with the most negative diagonal of W_k (those likely to
-    bind); one Cholesky factorization of S + α(1 - 1e-9) dS then proves that no other
-    block binds, and only when it fails are the eigenvalues of every block computed.
+    α is found from the eigenvalues of W_k = L_k⁻¹ dS_k L_k⁻ᵀ on the blocks likely to
+    bind: the :data:`STEP_CANDIDATES` / 2 with the least diagonal entry of W_k (an upper
+    bound of λ_min) and as many with the least Gershgorin bound (a lower bound).  One
+    Cholesky factorization of S + α(1 - 1e-9) dS then proves that no other block binds;
+    only when it fails (8 % of the steps on the Sect. 3.5.3 problem) are the eigenvalues of
+    every block computed.
     """
     W = _sym(L_inv @ dS @ np.swapaxes(L_inv, -1, -2))
     if W.shape[0] <= STEP_CANDIDATES:
         return _alpha(W)
-    likely = np.argsort(np.diagonal(W, axis1=-2, axis2=-1).min(axis=-1))[:STEP_CANDIDATES]
+    diag = np.diagonal(W, axis1=-2, axis2=-1)
+    gershgorin = 2.0 * diag - np.sum(np.abs(W), axis=-1)
+    half = STEP_CANDIDATES // 2
+    likely = np.union1d(np.argsort(diag.min(axis=-1))[:half],
+                        np.argsort(gershgorin.min(axis=-1))[:half])
     alpha = _alpha(W[likely])
     try:
         np.linalg.cholesky(S + (alpha * (1.0 - 1e-9)) * dS)

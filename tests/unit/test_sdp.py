@@ -160,13 +160,13 @@ def test_step_length_is_the_boundary_of_every_block(seed):
         assert _step(S, dS, fraction, lambda: L_inv) == pytest.approx(expected, rel=1e-8)
 
 
-def test_step_length_when_the_binding_block_has_a_positive_diagonal():
-    # The binding block's diagonal is positive (λ_min = 0.1 - 10 from its off-diagonal), the
-    # most negative diagonals are elsewhere (λ_min = -0.5): the Cholesky proof fails and every
-    # block's eigenvalues decide, α = 1 / 9.9.
-    S = np.broadcast_to(np.eye(2), (9, 2, 2)).copy()
-    dS = np.broadcast_to(np.diag([-0.5, 1.0]), (9, 2, 2)).copy()
-    dS[3] = [[0.1, 10.0], [10.0, 0.1]]
+def test_step_length_when_the_binding_block_is_no_candidate():
+    # The binding block (λ_min = 0.1 - 10) has neither the least diagonal entry (five blocks
+    # with λ_min = -0.5 have -0.5) nor the least Gershgorin bound (five singular blocks have
+    # -10): the Cholesky proof fails and every block's eigenvalues decide, α = 1 / 9.9.
+    S = np.broadcast_to(np.eye(2), (11, 2, 2)).copy()
+    dS = np.array([np.diag([-0.5, 1.0])] * 5 + [[[10.0, 20.0], [20.0, 40.0]]] * 5
+                  + [[[0.1, 10.0], [10.0, 0.1]]])
     assert _max_step(S, np.eye(2), dS) == pytest.approx(1 / 9.9, rel=1e-14)
-    dS[3] = np.diag([2.0, 3.0])                        # now a candidate block binds: α = 2
+    dS[-1] = np.diag([2.0, 3.0])                       # now a candidate block binds: α = 2
     assert _max_step(S, np.eye(2), dS) == pytest.approx(2.0, rel=1e-14)

@@ -1,0 +1,130 @@
+"""Benchmark: the Sect. 3.5.3 LPV state-feedback design, structured IPM against its previous version.
+
+The problem is specs/ch3_lpv_sf.yaml with L points per scheduling axis (L² grid points × 4
+rate vertices of (3.31) plus L² positivity LMIs).  For each L, in one fresh process, the whole
+design of ``lpv_state_feedback`` (assembly, both stages, the refined-grid certificate: "built
+and verified") runs with the previous structured method (``benchmarks/previous_sdp.py``, the
+baseline) and with today's (``synth.solvers.sdp``), interleaved, ``--repeats`` times each; the
+figures are the best wall and CPU (``time.process_time``) seconds of each, their ratio, and how
+far today's γ, γ_opt, largest gain norm and condition number of X move from the baseline's
+(relative).  Peak memory is measured in a second fresh process that runs today's design only:
+VmHWM and ru_maxrss.  Up to ``--clarabel-max-L`` the design also runs with Clarabel
+(``solver="clarabel"``) and its γ is the reference of the last table.
+
+Usage:  python benchmarks/bench_lpv_ipm.py [--L 5 15] [--repeats 3] [--clarabel-max-L 5]
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import concurrent.futures as cf  # noqa: E402
+import multiprocessing as mp  # noqa: E402
+import resource  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+FIGURES = ("gamma", "gamma_opt", "max_gain_norm", "max_cond_X")
+
+
+def _design(L: int, which: str):
+    """One design at L points per axis: (design, wall s, CPU s)."""
+    import synth.solvers.lmi_core as lmi_core
+    from bench_lpv import spec_problem
+    from synth.solvers.lpv_sf import lpv_state_feedback
+
+    import previous_sdp
+    from synth.solvers import sdp
+    problem = spec_problem(L)
+    lmi_core.minimize = previous_sdp.minimize if which == "previous" else sdp.minimize
+    t0, c0 = time.perf_counter(), time.process_time()
+    design = lpv_state_feedback(problem.lpv, backoff=problem.options.backoff,
+                                solver="clarabel" if which == "clarabel" else "auto")
+    return design, time.perf_counter() - t0, time.process_time() - c0
+
+
+def _figures(design) -> dict:
+    cert = design.certificate
+    return dict(gamma=design.gamma, gamma_opt=design.gamma_opt,
+                max_gain_norm=cert.max_gain_norm, max_cond_X=cert.max_cond_X,
+                passed=bool(cert.passed), status="/".join(design.stats.status))
+
+
+def timing_case(L: int, repeats: int, clarabel: bool) -> dict:
+    """Interleaved previous/today designs (and Clarabel once), in this fresh process."""
+    out = {"L": L}
+    for which in ("previous", "today"):
+        out[which] = dict(wall=float("inf"), cpu=float("inf"))
+    for _ in range(repeats):
+        for which in ("previous", "today"):
+            design, wall, cpu = _design(L, which)
+            rec = out[which]
+            rec.update(_figures(design), wall=min(rec["wall"], wall), cpu=min(rec["cpu"], cpu),
+                       lmis=design.stats.n_lmis)
+    if clarabel:
+        design, wall, cpu = _design(L, "clarabel")
+        out["clarabel"] = dict(_figures(design), wall=wall, cpu=cpu)
+    return out
+
+
+def memory_case(L: int) -> dict:
+    """Today's design alone: peak resident set of this fresh process (MB)."""
+    _design(L, "today")
+    status = Path("/proc/self/status").read_text()
+    hwm = int(status.split("VmHWM:")[1].split()[0]) / 1024
+    return dict(vmhwm=hwm, maxrss=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+
+
+def _fresh(fn, *args):
+    with cf.ProcessPoolExecutor(1, mp_context=mp.get_context("spawn")) as ex:
+        return ex.submit(fn, *args).result()
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--L", type=int, nargs="+", default=[5, 15])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--clarabel-max-L", type=int, default=5)
+    args = ap.parse_args()
+    rows = []
+    for L in args.L:
+        r = _fresh(timing_case, L, args.repeats, L <= args.clarabel_max_L)
+        r.update(_fresh(memory_case, L))
+        rows.append(r)
+        print(f"L={L}: done, load average {os.getloadavg()[0]:.1f}", flush=True)
+    print()
+    print(" L  LMIs | previous wall s  CPU s | today wall s  CPU s | ratio wall  CPU |"
+          " peak RSS MB (VmHWM)")
+    for r in rows:
+        p, t = r["previous"], r["today"]
+        print(f"{r['L']:2d} {t['lmis']:5d} | {p['wall']:15.3f} {p['cpu']:6.3f} |"
+              f" {t['wall']:12.3f} {t['cpu']:6.3f} | {p['wall'] / t['wall']:10.2f}"
+              f" {p['cpu'] / t['cpu']:4.2f} | {r['maxrss']:7.0f} ({r['vmhwm']:.0f})")
+    print()
+    print(" L | γ today     γ_opt today | relative change against the previous method:"
+          " γ  γ_opt  max‖F‖  max cond X | certificate")
+    for r in rows:
+        p, t = r["previous"], r["today"]
+        moved = "  ".join(f"{abs(t[k] - p[k]) / abs(p[k]):.1e}" for k in FIGURES)
+        print(f"{r['L']:2d} | {t['gamma']:.8f}  {t['gamma_opt']:.8f} | {moved} |"
+              f" {'passed' if t['passed'] else 'FAILED'} ({t['status']})")
+    ref = [r for r in rows if "clarabel" in r]
+    if ref:
+        print()
+        print(" L | Clarabel γ_opt  wall s | today γ_opt | relative difference of γ_opt, γ")
+        for r in ref:
+            c, t = r["clarabel"], r["today"]
+            print(f"{r['L']:2d} | {c['gamma_opt']:.8f}  {c['wall']:7.2f} | {t['gamma_opt']:.8f} |"
+                  f" {abs(t['gamma_opt'] - c['gamma_opt']) / c['gamma_opt']:.1e}"
+                  f"  {abs(t['gamma'] - c['gamma']) / c['gamma']:.1e}")
+
+
+if __name__ == "__main__":
+    main()
