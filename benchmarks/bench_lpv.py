@@ -27,7 +27,9 @@ size 12, 65 variables) is built and verified in 1.25 s: assembly and canonicaliz
 certificate 0.013 s.  Measured scaling with the number of LMIs K: assembly K^0.85,
 canonicalization K^0.73, naive build K^0.94, Clarabel's design K^1.21, the structured
 method's K^1.15 (its per-iteration work is linear in K; the iteration count grows slowly,
-57 at L = 5); L = 15 (1125 LMIs) takes 15 s against Clarabel's 53 s.
+57 at L = 5); L = 15 (1125 LMIs) takes 15 s against Clarabel's 53 s.  (Those figures predate
+issue 14's pass on the structured method; ``bench_lpv_ipm.py`` times today's against the
+previous one, see docs/performance.md.)
 """
 
 from __future__ import annotations
