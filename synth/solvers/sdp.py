@@ -61,8 +61,13 @@ class BlockBatch:
         self.rows = np.ascontiguousarray(
             self.flat.reshape(m, K, s, s).transpose(1, 2, 0, 3)).reshape(K, s, m * s)
         self.K, self.m, self.s = K, m, s
+        #: Blocks per chunk of the Schur complement: about SCHUR_CHUNK_BYTES of G (or W).
+        self.chunk = max(1, SCHUR_CHUNK_BYTES // (8 * m * s * s))
         self._sparse = _csr(self.flat)
         self._sparse_t = None if self._sparse is None else self._sparse.T.tocsr()
+        if self._sparse is not None:                   # the CSR columns of each Schur chunk
+            self._sparse_chunks = [self._sparse[:, k0 * s * s:min(K, k0 + self.chunk) * s * s]
+                                   for k0 in range(0, K, self.chunk)]
 
     def apply(self, v: np.ndarray) -> np.ndarray:
         """Σ_i v_i F_ik per block: (K, s, s)."""
@@ -73,25 +78,34 @@ class BlockBatch:
         """(Σ_k ⟨F_ik, W_k⟩)_i."""
         return (self.flat if self._sparse is None else self._sparse) @ W.reshape(-1)
 
-    def schur(self, R: np.ndarray, Lz: np.ndarray) -> np.ndarray:
+    def schur(self, R: np.ndarray, Lz: np.ndarray, S_inv: np.ndarray,
+              Z: np.ndarray) -> np.ndarray:
         """M_ij = Σ_k tr(F_ik S_k⁻¹ F_jk Z_k) for S⁻¹ = RᵀR, Z = Lz Lzᵀ.
 
-        It equals Σ_k ⟨G_ik, G_jk⟩ with G_ik = R_k F_ik Lz_k, so M = Σ G Gᵀ: symmetric
-        positive semidefinite by construction.  The blocks are taken in chunks of about
-        :data:`SCHUR_CHUNK_BYTES` of G, so that the two products, the transpose and the
-        rank-update of a chunk stay in the cache (1.8× faster than one pass over all blocks
-        on the Sect. 3.5.3 problem).
+        Dense coefficients: M = Σ_k ⟨G_ik, G_jk⟩ with G_ik = R_k F_ik Lz_k, so M = Σ G Gᵀ,
+        positive semidefinite by construction.  Sparse ones: M = Σ_k ⟨F_ik, W_jk⟩ with
+        W_jk = S_k⁻¹ F_jk Z_k, the inner products a CSR product (nnz·m instead of the m²·K·s²
+        of G Gᵀ), symmetrized: 1.3× on the Sect. 3.5.3 problem, 1.5× on the output-feedback
+        one (m = 166, s = 24, 1 % nonzero).  Either way the blocks are taken in chunks of
+        about :data:`SCHUR_CHUNK_BYTES` of G (or W), so that the two products, the transpose
+        and the update of a chunk stay in the cache (1.8× faster than one pass over all
+        blocks on the Sect. 3.5.3 problem).
         """
-        K, m, s = self.K, self.m, self.s
-        step = max(1, SCHUR_CHUNK_BYTES // (8 * m * s * s))
+        m, s = self.m, self.s
         M = np.zeros((m, m))
-        for k0 in range(0, K, step):
-            k1 = min(K, k0 + step)
-            G = ((R[k0:k1] @ self.rows[k0:k1]).reshape(k1 - k0, s * m, s)
-                 @ Lz[k0:k1]).reshape(k1 - k0, s, m, s)
-            G = np.ascontiguousarray(G.transpose(2, 0, 1, 3)).reshape(m, -1)
-            M += G @ G.T
-        return M
+        sparse = self._sparse is not None
+        left, right = (S_inv, Z) if sparse else (R, Lz)
+        for c, k0 in enumerate(range(0, self.K, self.chunk)):
+            k1 = min(self.K, k0 + self.chunk)
+            G = ((left[k0:k1] @ self.rows[k0:k1]).reshape(k1 - k0, s * m, s)
+                 @ right[k0:k1]).reshape(k1 - k0, s, m, s)
+            if sparse:                                  # rows (k, a, d), columns j
+                M += self._sparse_chunks[c] @ np.ascontiguousarray(
+                    G.transpose(0, 1, 3, 2)).reshape(-1, m)
+            else:
+                G = np.ascontiguousarray(G.transpose(2, 0, 1, 3)).reshape(m, -1)
+                M += G @ G.T
+        return 0.5 * (M + M.T) if sparse else M
 
 
 #: Blocks whose eigenvalues are computed first in :func:`_max_step`.
@@ -262,7 +276,8 @@ def solve_lmi(batches: list[BlockBatch], c: np.ndarray, *, gap_tol: float = 1e-8
             LS_inv = [np.linalg.inv(np.linalg.cholesky(Sk)) for Sk in S]   # S, Z ≻ 0 or raise
             LZ = [np.linalg.cholesky(Zk) for Zk in Z]
             S_inv = [np.swapaxes(Li, -1, -2) @ Li for Li in LS_inv]
-            M = sum(b.schur(Li, L) for b, Li, L in zip(batches, LS_inv, LZ))
+            M = sum(b.schur(Li, L, Si, Zk)
+                    for b, Li, L, Si, Zk in zip(batches, LS_inv, LZ, S_inv, Z))
             chol = sla.cho_factor(M + 1e-15 * np.max(np.abs(np.diag(M))) * np.eye(m))
         except (np.linalg.LinAlgError, sla.LinAlgError):
             return stop("numerical_failure", it)

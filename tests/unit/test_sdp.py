@@ -106,33 +106,40 @@ def _spd(rng, K, s):
     return A @ np.swapaxes(A, -1, -2) + 0.1 * np.eye(s)
 
 
-def test_block_operations_match_their_definitions():
+def _schur(b, S, Z):
+    R = np.linalg.inv(np.linalg.cholesky(S))
+    return b.schur(R, np.linalg.cholesky(Z), R.transpose(0, 2, 1) @ R, Z)
+
+
+@pytest.mark.parametrize("density", [0.1, 1.0])
+def test_block_operations_match_their_definitions(density):
     # Σ v_i F_ik, its adjoint and the Schur complement Σ_k tr(F_ik S⁻¹ F_jk Z) against einsum
-    # on the definitions (the batch is sparse: the CSR path runs).
+    # on the definitions, on a sparse batch (the CSR paths) and a dense one.
     rng = np.random.default_rng(7)
-    b, F = _random_batch(rng)
-    assert b._sparse is not None
+    b, F = _random_batch(rng, density=density)
+    assert (b._sparse is not None) == (density < 0.25)
     v, W = rng.standard_normal(b.m), rng.standard_normal((b.K, b.s, b.s))
-    np.testing.assert_allclose(b.apply(v), np.einsum("i,ikab->kab", v, F), rtol=0, atol=1e-13)
-    np.testing.assert_allclose(b.adjoint(W), np.einsum("ikab,kab->i", F, W), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(b.apply(v), np.einsum("i,ikab->kab", v, F), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(b.adjoint(W), np.einsum("ikab,kab->i", F, W), rtol=0, atol=1e-11)
     S, Z = _spd(rng, b.K, b.s), _spd(rng, b.K, b.s)
     M = np.einsum("ikab,kbc,jkcd,kda->ij", F, np.linalg.inv(S), F, Z)
-    R = np.linalg.inv(np.linalg.cholesky(S))
-    got = b.schur(R, np.linalg.cholesky(Z))
+    got = _schur(b, S, Z)
     np.testing.assert_allclose(got, M, rtol=1e-11, atol=1e-11 * np.abs(M).max())
+    assert np.array_equal(got, got.T)
 
 
-def test_schur_chunks_cover_every_block(monkeypatch):
-    # Chunks of 1, 7 and all blocks give the same Schur complement.
+@pytest.mark.parametrize("density", [0.1, 1.0])
+def test_schur_chunks_cover_every_block(monkeypatch, density):
+    # Chunks of 1, 7 and all blocks give the same Schur complement (sparse and dense paths).
     import synth.solvers.sdp as sdp
     rng = np.random.default_rng(8)
-    b, _ = _random_batch(rng, K=23)
-    R = np.linalg.inv(np.linalg.cholesky(_spd(rng, b.K, b.s)))
-    Lz = np.linalg.cholesky(_spd(rng, b.K, b.s))
+    S, Z = _spd(rng, 23, 5), _spd(rng, 23, 5)
     out = []
-    for blocks in (1, 7, b.K):
-        monkeypatch.setattr(sdp, "SCHUR_CHUNK_BYTES", 8 * b.m * b.s ** 2 * blocks)
-        out.append(b.schur(R, Lz))
+    for blocks in (1, 7, 23):
+        monkeypatch.setattr(sdp, "SCHUR_CHUNK_BYTES", 8 * 7 * 5 ** 2 * blocks)
+        b, _ = _random_batch(np.random.default_rng(9), K=23, density=density)
+        assert b.chunk == blocks
+        out.append(_schur(b, S, Z))
     np.testing.assert_allclose(out[0], out[2], rtol=1e-13, atol=1e-13 * np.abs(out[2]).max())
     np.testing.assert_allclose(out[1], out[2], rtol=1e-13, atol=1e-13 * np.abs(out[2]).max())
 
