@@ -11,6 +11,9 @@ far today's γ, γ_opt, largest gain norm and condition number of X move from th
 VmHWM and ru_maxrss.  Up to ``--clarabel-max-L`` the design also runs with Clarabel
 (``solver="clarabel"``) and its γ is the reference of the last table.
 
+``--L 0`` is the output-feedback design of specs/ch3_lpv_of_hat.yaml as written (Sect. 3.4.2
+with the constant controller hat, L = 5), run as ``synth build`` runs it (until certified).
+
 Usage:  python benchmarks/bench_lpv_ipm.py [--L 5 15] [--repeats 3] [--clarabel-max-L 5]
 """
 
@@ -32,21 +35,36 @@ from pathlib import Path  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 FIGURES = ("gamma", "gamma_opt", "max_gain_norm", "max_cond_X")
+OF_SPEC = Path(__file__).resolve().parent.parent / "specs" / "ch3_lpv_of_hat.yaml"
 
 
 def _design(L: int, which: str):
-    """One design at L points per axis: (design, wall s, CPU s)."""
+    """One design at L points per axis (L = 0: the output-feedback spec OF_SPEC as written,
+    designed as ``synth build`` does, until certified): (design, wall s, CPU s)."""
+    import dataclasses
+
     import synth.solvers.lmi_core as lmi_core
     from bench_lpv import spec_problem
+    from synth.methods.lpv import read_lpv_of
+    from synth.problems.lpv_design import solve_lpv_of
     from synth.solvers.lpv_sf import lpv_state_feedback
+    from synth.spec import parse_spec
 
     import previous_sdp
     from synth.solvers import sdp
-    problem = spec_problem(L)
+    solver = "clarabel" if which == "clarabel" else "auto"
+    if L == 0:
+        problem = read_lpv_of(parse_spec(OF_SPEC.read_text(), str(OF_SPEC)))
+        problem = dataclasses.replace(problem, options=dataclasses.replace(problem.options,
+                                                                           solver=solver))
+    else:
+        problem = spec_problem(L)
     lmi_core.minimize = previous_sdp.minimize if which == "previous" else sdp.minimize
     t0, c0 = time.perf_counter(), time.process_time()
-    design = lpv_state_feedback(problem.lpv, backoff=problem.options.backoff,
-                                solver="clarabel" if which == "clarabel" else "auto")
+    if L == 0:
+        design = solve_lpv_of(problem)
+    else:
+        design = lpv_state_feedback(problem.lpv, backoff=problem.options.backoff, solver=solver)
     return design, time.perf_counter() - t0, time.process_time() - c0
 
 
@@ -95,7 +113,7 @@ def main():
     args = ap.parse_args()
     rows = []
     for L in args.L:
-        r = _fresh(timing_case, L, args.repeats, L <= args.clarabel_max_L)
+        r = _fresh(timing_case, L, args.repeats, 0 < L <= args.clarabel_max_L)
         r.update(_fresh(memory_case, L))
         rows.append(r)
         print(f"L={L}: done, load average {os.getloadavg()[0]:.1f}", flush=True)

@@ -31,9 +31,10 @@ import scipy.sparse as sp
 from threadpoolctl import threadpool_limits
 
 
-#: Largest fraction of nonzero coefficients at which Σ v_i F_i and its adjoint go sparse.
+#: Largest fraction of nonzero coefficients at which a batch's products go sparse.
 SPARSE_DENSITY = 0.25
-#: Bytes of G = R F Lz per chunk of blocks in :meth:`BlockBatch.schur` (within a core's L2).
+#: Bytes of G = R F Lz (or W = S⁻¹ F Z) per chunk of blocks in :meth:`BlockBatch.schur`
+#: (within a core's L2 cache).
 SCHUR_CHUNK_BYTES = 2 ** 20
 
 
@@ -46,10 +47,11 @@ class BlockBatch:
     """K symmetric s×s affine blocks S_k(v) = F0_k + Σ_i v_i F_ik.
 
     ``F0`` is (K, s, s); the coefficients are kept in the two layouts the iteration
-    multiplies with: ``flat`` (m, K·s·s) for Σ v_i F_i, the adjoint and the Schur GEMM, and
-    ``rows`` (K, s, m·s) (entry [k, a, i·s + b] = F_ik[a, b]) for the left products Z_k F_ik.
-    Where ``flat`` is sparse (the gridded LPV coefficients are 5–7 % nonzero), the sums
-    Σ v_i F_i and the adjoint run on CSR copies of it and of its transpose (5× faster).
+    multiplies with: ``flat`` (m, K·s·s) for Σ v_i F_i and the adjoint, and ``rows``
+    (K, s, m·s) (entry [k, a, i·s + b] = F_ik[a, b]) for the block products of the Schur
+    complement.  Where ``flat`` is sparse (the gridded LPV coefficients are 1–7 % nonzero),
+    Σ v_i F_i, the adjoint and the Schur complement's inner products run on CSR copies of it
+    (Σ v_i F_i and the adjoint 3–5× faster).
     """
 
     def __init__(self, F0: np.ndarray, flat: np.ndarray):
