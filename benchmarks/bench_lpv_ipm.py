@@ -1,4 +1,4 @@
-"""Benchmark: the Sect. 3.5.3 LPV state-feedback design, structured IPM against its previous version.
+"""Benchmark: the Sect. 3.5.3 LPV designs, the structured IPM against its previous version.
 
 The problem is specs/ch3_lpv_sf.yaml with L points per scheduling axis (L² grid points × 4
 rate vertices of (3.31) plus L² positivity LMIs).  For each L, in one fresh process, the whole
