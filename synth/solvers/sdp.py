@@ -22,49 +22,96 @@ infeasible start as in SDPT3 (Toh, Todd, Tütüncü).
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
+import scipy.sparse as sp
 from threadpoolctl import threadpool_limits
+
+
+#: Largest fraction of nonzero coefficients at which a batch's products go sparse.
+SPARSE_DENSITY = 0.25
+#: Bytes of G = R F Lz (or W = S⁻¹ F Z) per chunk of blocks in :meth:`BlockBatch.schur`
+#: (within a core's L2 cache).
+SCHUR_CHUNK_BYTES = 2 ** 20
+
+
+def _csr(A: np.ndarray):
+    """A as a CSR matrix when at most :data:`SPARSE_DENSITY` of it is nonzero, else None."""
+    return sp.csr_array(A) if np.count_nonzero(A) <= SPARSE_DENSITY * A.size else None
 
 
 class BlockBatch:
     """K symmetric s×s affine blocks S_k(v) = F0_k + Σ_i v_i F_ik.
 
     ``F0`` is (K, s, s); the coefficients are kept in the two layouts the iteration
-    multiplies with: ``flat`` (m, K·s·s) for Σ v_i F_i, the adjoint and the Schur GEMM, and
-    ``rows`` (K, s, m·s) (entry [k, a, i·s + b] = F_ik[a, b]) for the left products Z_k F_ik.
+    multiplies with: ``flat`` (m, K·s·s) for Σ v_i F_i and the adjoint, and ``rows``
+    (K, s, m·s) (entry [k, a, i·s + b] = F_ik[a, b]) for the block products of the Schur
+    complement.  Where ``flat`` is sparse (the gridded LPV coefficients are 1–7 % nonzero),
+    Σ v_i F_i, the adjoint and the Schur complement's inner products run on CSR copies of it
+    (Σ v_i F_i and the adjoint 3–5× faster).
     """
 
-    def __init__(self, F0: np.ndarray, F: np.ndarray):
-        """``F0`` (K, s, s), ``F`` (K, m, s, s)."""
-        K, m, s, _ = F.shape
+    def __init__(self, F0: np.ndarray, flat: np.ndarray):
+        """``F0`` (K, s, s), ``flat`` (m, K·s·s): row i is F_1i, …, F_Ki flattened."""
+        K, s, _ = F0.shape
+        m = flat.shape[0]
         self.F0 = np.ascontiguousarray(F0, float)
-        self.flat = np.ascontiguousarray(np.moveaxis(F, 1, 0)).reshape(m, K * s * s)
-        self.rows = np.ascontiguousarray(np.moveaxis(F, 1, 2)).reshape(K, s, m * s)
+        self.flat = np.ascontiguousarray(flat, float)
+        self.rows = np.ascontiguousarray(
+            self.flat.reshape(m, K, s, s).transpose(1, 2, 0, 3)).reshape(K, s, m * s)
         self.K, self.m, self.s = K, m, s
+        #: Blocks per chunk of the Schur complement: about SCHUR_CHUNK_BYTES of G (or W).
+        self.chunk = max(1, SCHUR_CHUNK_BYTES // (8 * m * s * s))
+        self._sparse = _csr(self.flat)
+        self._sparse_t = None if self._sparse is None else self._sparse.T.tocsr()
+        if self._sparse is not None:                   # the CSR columns of each Schur chunk
+            self._sparse_chunks = [self._sparse[:, k0 * s * s:min(K, k0 + self.chunk) * s * s]
+                                   for k0 in range(0, K, self.chunk)]
 
     def apply(self, v: np.ndarray) -> np.ndarray:
         """Σ_i v_i F_ik per block: (K, s, s)."""
-        return (v @ self.flat).reshape(self.K, self.s, self.s)
+        out = v @ self.flat if self._sparse is None else self._sparse_t @ v
+        return out.reshape(self.K, self.s, self.s)
 
     def adjoint(self, W: np.ndarray) -> np.ndarray:
         """(Σ_k ⟨F_ik, W_k⟩)_i."""
-        return self.flat @ W.reshape(-1)
+        return (self.flat if self._sparse is None else self._sparse) @ W.reshape(-1)
 
-    def schur(self, R: np.ndarray, Lz: np.ndarray) -> np.ndarray:
+    def schur(self, R: np.ndarray, Lz: np.ndarray, S_inv: np.ndarray,
+              Z: np.ndarray) -> np.ndarray:
         """M_ij = Σ_k tr(F_ik S_k⁻¹ F_jk Z_k) for S⁻¹ = RᵀR, Z = Lz Lzᵀ.
 
-        It equals Σ_k ⟨G_ik, G_jk⟩ with G_ik = R_k F_ik Lz_k, so M = G Gᵀ: symmetric
-        positive semidefinite by construction, and one SYRK.
+        Dense coefficients: M = Σ_k ⟨G_ik, G_jk⟩ with G_ik = R_k F_ik Lz_k, so M = Σ G Gᵀ,
+        positive semidefinite by construction.  Sparse ones: M = Σ_k ⟨F_ik, W_jk⟩ with
+        W_jk = S_k⁻¹ F_jk Z_k, the inner products a CSR product (nnz·m instead of the m²·K·s²
+        of G Gᵀ), symmetrized: 1.3× on the Sect. 3.5.3 problem, 1.5× on the output-feedback
+        one (m = 166, s = 24, 1 % nonzero).  Either way the blocks are taken in chunks of
+        about :data:`SCHUR_CHUNK_BYTES` of G (or W), so that the two products, the transpose
+        and the update of a chunk stay in the cache (1.8× faster than one pass over all
+        blocks on the Sect. 3.5.3 problem).
         """
-        K, m, s = self.K, self.m, self.s
-        G = ((R @ self.rows).reshape(K, s * m, s) @ Lz).reshape(K, s, m, s)
-        G = np.ascontiguousarray(G.transpose(2, 0, 1, 3)).reshape(m, -1)
-        return G @ G.T
+        m, s = self.m, self.s
+        M = np.zeros((m, m))
+        sparse = self._sparse is not None
+        left, right = (S_inv, Z) if sparse else (R, Lz)
+        for c, k0 in enumerate(range(0, self.K, self.chunk)):
+            k1 = min(self.K, k0 + self.chunk)
+            G = ((left[k0:k1] @ self.rows[k0:k1]).reshape(k1 - k0, s * m, s)
+                 @ right[k0:k1]).reshape(k1 - k0, s, m, s)
+            if sparse:                                  # rows (k, a, d), columns j
+                M += self._sparse_chunks[c] @ np.ascontiguousarray(
+                    G.transpose(0, 1, 3, 2)).reshape(-1, m)
+            else:
+                G = np.ascontiguousarray(G.transpose(2, 0, 1, 3)).reshape(m, -1)
+                M += G @ G.T
+        return 0.5 * (M + M.T) if sparse else M
 
 
+#: Blocks whose eigenvalues are computed first in :func:`_max_step`.
+STEP_CANDIDATES = 8
 #: Fraction of the step to the boundary taken (0.95 needed the fewest iterations on the
 #: Sect. 3.5.3 and Wu96 problems among 0.95–0.995).
 STEP_FRACTION = 0.95
@@ -92,12 +139,11 @@ def batches_from_rows(groups, eps, fixed: dict[int, float]) -> list[BlockBatch]:
     in the variables not in ``fixed`` (index -> value), which are substituted."""
     out = []
     for (rows, K, s), e in zip(groups, eps):
-        T = rows.reshape(K, s, s, -1)
-        free = [i for i in range(T.shape[-1] - 1) if i not in fixed]
-        F0 = T[..., 0] - e * np.eye(s)
+        free = [i for i in range(rows.shape[1] - 1) if i not in fixed]
+        F0 = rows[:, 0].reshape(K, s, s) - e * np.eye(s)
         for i, value in fixed.items():
-            F0 = F0 + value * T[..., i + 1]
-        out.append(BlockBatch(F0, np.moveaxis(T[..., [i + 1 for i in free]], -1, 1)))
+            F0 = F0 + value * rows[:, i + 1].reshape(K, s, s)
+        out.append(BlockBatch(F0, np.ascontiguousarray(rows.T)[[i + 1 for i in free]]))
     return out
 
 
@@ -113,17 +159,58 @@ def bound_batch(bounds, nv: int) -> BlockBatch | None:
                 coef.append(row)
     if not f0:
         return None
-    return BlockBatch(np.array(f0).reshape(-1, 1, 1), np.array(coef).reshape(-1, nv, 1, 1))
+    return BlockBatch(np.array(f0).reshape(-1, 1, 1), np.array(coef).T)
 
 
 def _sym(W: np.ndarray) -> np.ndarray:
     return 0.5 * (W + np.swapaxes(W, -1, -2))
 
 
-def _max_step(L_inv: np.ndarray, dS: np.ndarray) -> float:
-    """Largest α (capped at 1e6) with S + α dS ⪰ 0 for every block, S = LLᵀ ≻ 0."""
-    lam = np.linalg.eigvalsh(_sym(L_inv @ dS @ np.swapaxes(L_inv, -1, -2)))[..., 0].min()
+def _alpha(W: np.ndarray) -> float:
+    """Largest α (capped at 1e6) with I + α W_k ⪰ 0 for every block of W."""
+    lam = np.linalg.eigvalsh(W)[..., 0].min()
     return 1e6 if lam >= -1e-6 else -1.0 / lam
+
+
+def _max_step(S: np.ndarray, L_inv: np.ndarray, dS: np.ndarray) -> float:
+    """Largest α (capped at 1e6) with S + α dS ⪰ 0 for every block, S = LLᵀ ≻ 0.
+
+    α is found from the eigenvalues of W_k = L_k⁻¹ dS_k L_k⁻ᵀ on the blocks likely to
+    bind: the :data:`STEP_CANDIDATES` / 2 with the least diagonal entry of W_k (an upper
+    bound of λ_min) and as many with the least Gershgorin bound (a lower bound).  One
+    Cholesky factorization of S + α(1 - 1e-9) dS then proves that no other block binds;
+    only when it fails (8 % of the steps on the Sect. 3.5.3 problem) are the eigenvalues of
+    every block computed.
+    """
+    W = _sym(L_inv @ dS @ np.swapaxes(L_inv, -1, -2))
+    if W.shape[0] <= STEP_CANDIDATES:
+        return _alpha(W)
+    diag = np.diagonal(W, axis1=-2, axis2=-1)
+    gershgorin = 2.0 * diag - np.sum(np.abs(W), axis=-1)
+    half = STEP_CANDIDATES // 2
+    likely = np.union1d(np.argsort(diag.min(axis=-1))[:half],
+                        np.argsort(gershgorin.min(axis=-1))[:half])
+    alpha = _alpha(W[likely])
+    try:
+        np.linalg.cholesky(S + (alpha * (1.0 - 1e-9)) * dS)
+        return alpha
+    except np.linalg.LinAlgError:
+        return _alpha(W)
+
+
+def _step(S: np.ndarray, dS: np.ndarray, fraction: float,
+          inverse_factor: Callable[[], np.ndarray]) -> float:
+    """min(1, fraction · α_max) for S + α dS ⪰ 0 (α_max of :func:`_max_step`).
+
+    A full step (fraction · α_max ≥ 1) is recognized by one Cholesky factorization of
+    S + dS / fraction, a sixth of the cost of the block eigenvalues; only otherwise is
+    ``inverse_factor()`` (L⁻¹ for S = LLᵀ) formed and α_max computed.
+    """
+    try:
+        np.linalg.cholesky(S + dS / fraction)
+        return 1.0
+    except np.linalg.LinAlgError:
+        return min(1.0, fraction * _max_step(S, inverse_factor(), dS))
 
 
 def solve_lmi(batches: list[BlockBatch], c: np.ndarray, *, gap_tol: float = 1e-8,
@@ -190,12 +277,20 @@ def solve_lmi(batches: list[BlockBatch], c: np.ndarray, *, gap_tol: float = 1e-8
         try:
             LS_inv = [np.linalg.inv(np.linalg.cholesky(Sk)) for Sk in S]   # S, Z ≻ 0 or raise
             LZ = [np.linalg.cholesky(Zk) for Zk in Z]
-            LZ_inv = [np.linalg.inv(L) for L in LZ]
             S_inv = [np.swapaxes(Li, -1, -2) @ Li for Li in LS_inv]
-            M = sum(b.schur(Li, L) for b, Li, L in zip(batches, LS_inv, LZ))
+            M = sum(b.schur(Li, L, Si, Zk)
+                    for b, Li, L, Si, Zk in zip(batches, LS_inv, LZ, S_inv, Z))
             chol = sla.cho_factor(M + 1e-15 * np.max(np.abs(np.diag(M))) * np.eye(m))
         except (np.linalg.LinAlgError, sla.LinAlgError):
             return stop("numerical_failure", it)
+
+        inverses = {}
+
+        def LZ_inv(g: int) -> np.ndarray:
+            """LZ[g]⁻¹, formed once per iteration and only if a dual step needs it."""
+            if g not in inverses:
+                inverses[g] = np.linalg.inv(LZ[g])
+            return inverses[g]
 
         def direction(Rc_term):
             """(Δv, ΔS, ΔZ) for S⁻¹R_c = Rc_term (per block)."""
@@ -206,23 +301,23 @@ def solve_lmi(batches: list[BlockBatch], c: np.ndarray, *, gap_tol: float = 1e-8
             dZ = [_sym(T - Si @ d @ Zk) for T, Si, d, Zk in zip(Rc_term, S_inv, dS, Z)]
             return dv, dS, dZ
 
-        def steps(dS, dZ):
-            ap = min(_max_step(Li, d) for Li, d in zip(LS_inv, dS))
-            ad = min(_max_step(Li, d) for Li, d in zip(LZ_inv, dZ))
+        def steps(dS, dZ, fraction):
+            ap = min(_step(Sk, d, fraction, lambda Li=Li: Li)
+                     for Sk, d, Li in zip(S, dS, LS_inv))
+            ad = min(_step(Zk, d, fraction, lambda g=g: LZ_inv(g)) for g, (Zk, d) in
+                     enumerate(zip(Z, dZ)))
             return ap, ad
 
         # Predictor (σ = 0): S⁻¹R_c = -Z.
         dv, dS, dZ = direction([-Zk for Zk in Z])
-        ap, ad = steps(dS, dZ)
-        ap, ad = min(1.0, ap), min(1.0, ad)
+        ap, ad = steps(dS, dZ, 1.0)
         mu_aff = sum(np.sum((Sk + ap * a) * (Zk + ad * b))
                      for Sk, a, Zk, b in zip(S, dS, Z, dZ)) / n_total
         sigma = min(1.0, max(0.0, mu_aff / mu)) ** 3
         # Corrector: S⁻¹R_c = σμS⁻¹ - Z - S⁻¹ΔS_aff ΔZ_aff.
         terms = [sigma * mu * Si - Zk - Si @ a @ b for Si, Zk, a, b in zip(S_inv, Z, dS, dZ)]
         dv, dS, dZ = direction(terms)
-        ap, ad = steps(dS, dZ)
-        ap, ad = min(1.0, STEP_FRACTION * ap), min(1.0, STEP_FRACTION * ad)
+        ap, ad = steps(dS, dZ, STEP_FRACTION)
         if max(ap, ad) < 1e-9:
             return stop("stalled", it)
         v = v + ap * dv
