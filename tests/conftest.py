@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import time
 
 import pytest
 
@@ -28,3 +29,32 @@ def no_disk_flush():
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(os, "fsync", _checked_no_sync)
         yield
+
+
+#: Environment variable naming a file to which every test appends its timing as it finishes.
+TIMES_VARIABLE = "SYNTH_TEST_TIMES"
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item, nextitem):
+    """With ``SYNTH_TEST_TIMES=<file>``, append ``<CPU s>\\t<wall s>\\t<node id>`` for each test
+    (setup, call and teardown together) as soon as it finishes.
+
+    ``--durations`` prints only at the end of the session and only wall time; on a shared
+    machine the wall time of a test says more about the load than about the test, and a
+    profile of a session stopped halfway is lost.  The CPU time is the test process's own
+    (``time.process_time``: subprocesses and Dask workers are not counted).  Each line is one
+    ``write`` on a file opened for appending, so the xdist workers' lines do not interleave.
+    """
+    path = os.environ.get(TIMES_VARIABLE)
+    if not path:
+        yield
+        return
+    cpu, wall = time.process_time(), time.perf_counter()
+    yield
+    line = f"{time.process_time() - cpu:.3f}\t{time.perf_counter() - wall:.3f}\t{item.nodeid}\n"
+    fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+    try:
+        os.write(fd, line.encode())
+    finally:
+        os.close(fd)
