@@ -20,8 +20,9 @@ def no_disk_flush():
 
     :func:`synth.artifact.atomic_path` fsyncs every artifact and its folder so that a power
     loss leaves the old file or the new one; no test can observe that durability, and the
-    suite writes a few thousand artifacts (builds, forged and tampered copies), each paying two
-    flushes of 5–11 ms of I/O wait on the CI disk (docs/performance.md).  That the writer
+    suite writes a few thousand artifacts (builds, forged and tampered copies; the layout
+    tampering tests alone about 1,700), each paying two flushes, 11 ms of I/O wait per artifact
+    on the development machine's disk (docs/performance.md).  That the writer
     calls fsync on the temporary file and then on its folder is still asserted
     (``test_the_artifact_and_its_folder_are_fsynced`` records the calls).  Subprocesses
     (CLI exit-code tests, Dask workers) keep the real fsync.
