@@ -25,7 +25,7 @@ from runtime.errors import MeasurementError
 from runtime.events import ActuatorFault, BrakeCommand, Event, SensorFault
 from runtime.integration import rk4_step
 from runtime.indexes import DEFAULT_INDEXES, INDEXES
-from runtime.laws.base import Controller, Measurement
+from runtime.laws.base import JOINT_FIELDS, Controller, GuardedLaw, Measurement
 from runtime.modes import MarkovModes
 from runtime.robots import actuation
 from runtime.robots.actuation import ACTIVE, FREE, LOCKED
@@ -262,18 +262,20 @@ def run(controller: Controller, robot, scenario: Scenario) -> Result:
     sensor_faults = scenario.sensor_faults
     ref_at, dist_at = reference.at, disturbance.at
     config, mode = plant.known(0.0)
+    float_step = _float_step(controller, n) if noise_std == 0 and not sensor_faults \
+        and reference.table is not None else None
     for k in range(steps + 1):
         time = times[k]
         held_before = plant.held
         control, watching = k % hold == 0, plant.watching
-        if control or watching:
+        if watching or (control and float_step is None):
             q_now, qd_now = np.array(q), np.array(qd)
         if watching:
             plant.advance(time, -1 if mode_steps is None else int(np.floor(k / mode_steps + 1e-9)),
                           q_now, qd_now)
         if len(plant.reports) > 1:
             config, mode = plant.known(time)
-        if control:
+        if control and float_step is None:
             ref = ref_at(k)
             if noise_std > 0:
                 noise = rng.normal(0.0, noise_std, 2 * n)
@@ -282,9 +284,14 @@ def run(controller: Controller, robot, scenario: Scenario) -> Result:
                 q_seen, qd_seen = q_now, qd_now
             for sensor_fault in sensor_faults:
                 q_seen, qd_seen = sensor_fault.read(time, q_seen, qd_seen)
+        if control:
             try:
-                out = controller.step(time, Measurement(q_seen, qd_seen, ref[0], ref[1], ref[2], None, None,
-                                                        config, plant.held, None if mode < 0 else mode))
+                if float_step is not None:
+                    out = float_step(time, (q, qd, *reference.lists(k)))
+                else:
+                    out = controller.step(time, Measurement(q_seen, qd_seen, ref[0], ref[1], ref[2], None,
+                                                            None, config, plant.held,
+                                                            None if mode < 0 else mode))
             except MeasurementError as exc:   # the run cannot go on: as a non-finite torque
                 raise FloatingPointError(f"the controller refused the sample at t = {time:.4f} s: "
                                          f"{exc}") from None
@@ -304,7 +311,7 @@ def run(controller: Controller, robot, scenario: Scenario) -> Result:
             ref_at(k)                        # tabulate the reference at every sample
         held = plant.held if plant.any_held else None
         if held is not None and (held & ~held_before).any():
-            qd = engage_brakes(robot, q_now, qd_now, held).tolist()
+            qd = engage_brakes(robot, np.array(q), np.array(qd), held).tolist()
         applied = command if plant.all_actuated else np.where(plant.actuated, command, 0.0).tolist()
         d_start, d_mid, d_end = dist_at(k)
         log_q(q), log_qd(qd), log_tau(applied), log_cmd(command), log_dist(d_start)
@@ -335,6 +342,19 @@ def run(controller: Controller, robot, scenario: Scenario) -> Result:
 
 
 _FLOAT64 = np.dtype(np.float64)
+
+
+def _float_step(controller, n: int) -> Callable | None:
+    """The controller's ``step_floats`` where the loop may hand it its own lists of floats:
+    a :class:`~runtime.laws.base.GuardedLaw` with ``float_inputs`` that reads exactly the
+    joint fields (q, q̇, q^d, q̇^d, q̈^d, n each) and keeps the guarded step; else None (the
+    controller gets a :class:`~runtime.laws.base.Measurement`)."""
+    if not (isinstance(controller, GuardedLaw) and controller.float_inputs
+            and type(controller).step is GuardedLaw.step
+            and type(controller)._checked is GuardedLaw._checked
+            and controller.inputs == tuple((name, n) for name in JOINT_FIELDS)):
+        return None
+    return controller.step_floats
 
 
 def _all_finite(values: list[float]) -> bool:
@@ -391,6 +411,7 @@ class _ReferenceSamples:
     def __init__(self, reference, t: np.ndarray):
         self.reference, self.t = reference, t
         self.table = reference(t[:, None]) if type(reference) is QuinticTrajectory else None
+        self._lists = None if self.table is None else tuple(zip(*(x.tolist() for x in self.table)))
         self.rows: list[tuple] = []
 
     def at(self, k: int) -> tuple:
@@ -400,6 +421,10 @@ class _ReferenceSamples:
         sample = self.reference(self.t[k])
         self.rows.append(sample)
         return sample
+
+    def lists(self, k: int) -> tuple[list, list, list]:
+        """The tabulated position, velocity and acceleration at sample ``k`` as lists of floats."""
+        return self._lists[k]
 
     def tables(self) -> tuple[np.ndarray, np.ndarray]:
         """The reference positions and velocities of every sample taken, one row each."""

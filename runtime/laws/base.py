@@ -253,7 +253,7 @@ class GuardedLaw:
             if type(value) is not _NDARRAY or value.dtype is not FLOAT64 or value.shape != shape:
                 return self._checked(self._converted(measurement, given))
             values.append(value.tolist())
-        if not finite_floats([sum(v) for v in values]):   # finite sums: every entry finite
+        if not _isfinite(sum(map(sum, values))):       # a finite total: every entry finite
             refuse_non_finite(self._names, given, "")
         return measurement, values
 
@@ -266,11 +266,27 @@ class GuardedLaw:
 
     def step(self, t: float, measurement: Measurement) -> Command:
         """One control period: the command, or MeasurementError with the state unchanged."""
-        stateful = self.stateful
-        if type(t) is not float or not _isfinite(t) or (stateful and not (
+        if type(t) is not float or not _isfinite(t) or (self.stateful and not (
                 (t > self._previous_t) if self._previous_t is not None else t >= 0)):
-            t = checked_time(t, stateful, self._previous_t)      # names what is wrong
+            t = checked_time(t, self.stateful, self._previous_t)      # names what is wrong
         m, values = self._checked(measurement)
+        return self._advance_checked(t, m, values)
+
+    def step_floats(self, t: float, values: tuple[list, ...]) -> Command:
+        """:meth:`step` of a law with ``float_inputs`` on the fields of ``inputs`` given as
+        lists of floats of their lengths (the caller guarantees the types and lengths, as
+        ``runtime.sim.run`` does for its own state): the time and every entry's finiteness
+        are checked, and refused, as by :meth:`step`."""
+        if type(t) is not float or not _isfinite(t) or (self.stateful and not (
+                (t > self._previous_t) if self._previous_t is not None else t >= 0)):
+            t = checked_time(t, self.stateful, self._previous_t)
+        if not _isfinite(sum(map(sum, values))):       # a finite total: every entry finite
+            refuse_non_finite(self._names, tuple(map(np.array, values)), "")
+        return self._advance_checked(t, None, values)
+
+    def _advance_checked(self, t: float, m: Measurement | None, values) -> Command:
+        """The law's step on a checked sample (``m``, or only its ``values`` for a law with
+        ``float_inputs``): its arithmetic, the finiteness of what it gives, the commit."""
         try:
             out = self.advance_floats(t, values) if self.float_inputs else self.advance(t, m)
         except (ArithmeticError, np.linalg.LinAlgError, ExpressionError, RuntimeWarning) as exc:
@@ -279,15 +295,17 @@ class GuardedLaw:
             # refuses.  (No np.errstate here: it slows every ufunc of the law by about 10 %.)
             raise MeasurementError(f"the law's arithmetic failed on this sample: {exc}") from None
         u, state = out.u, out.state
-        if not (all_finite(u) and (state is None or all_finite(state))):
+        if not ((finite_floats(u) if type(u) is list else all_finite(u))
+                and (state is None or all_finite(state))):
             produced = (np.asarray(u, float),) if state is None else \
                 (np.asarray(u, float), np.asarray(state, float))
             refuse_non_finite(("u", "state"), produced, "the law's arithmetic gave a non-finite "
                               "result from a finite sample: ")
         if type(u) is not _NDARRAY:
             u = np.array(u)
-        command = limited(u, self.torque_limit, out.status)
-        if stateful:
+        command = Command(u, None, out.status) if self.torque_limit is None else \
+            limited(u, self.torque_limit, out.status)
+        if self.stateful:
             self.commit(state)
             self._previous_t = t
         return command
