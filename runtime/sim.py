@@ -264,72 +264,70 @@ def run(controller: Controller, robot, scenario: Scenario) -> Result:
     config, mode = plant.known(0.0)
     float_step = _float_step(controller, n) if noise_std == 0 and not sensor_faults \
         and reference.table is not None else None
-    for k in range(steps + 1):
-        time = times[k]
-        held_before = plant.held
-        control, watching = k % hold == 0, plant.watching
-        if watching or (control and float_step is None):
-            q_now, qd_now = np.array(q), np.array(qd)
-        if watching:
-            plant.advance(time, -1 if mode_steps is None else int(np.floor(k / mode_steps + 1e-9)),
-                          q_now, qd_now)
-        if len(plant.reports) > 1:
-            config, mode = plant.known(time)
-        if control and float_step is None:
-            ref = ref_at(k)
-            if noise_std > 0:
-                noise = rng.normal(0.0, noise_std, 2 * n)
-                q_seen, qd_seen = q_now + noise[:n], qd_now + noise[n:]
-            else:
-                q_seen, qd_seen = q_now, qd_now
-            for sensor_fault in sensor_faults:
-                q_seen, qd_seen = sensor_fault.read(time, q_seen, qd_seen)
-        if control:
-            try:
-                if float_step is not None:
-                    out = float_step(time, (q, qd, *reference.lists(k)))
+    watching = plant.watching
+    if float_step is not None and not watching and not plant.any_held and plant.all_actuated:
+        rows = _uneventful_loop(float_step, hold, steps, times, reference, disturbance,
+                                (step, free_motion, h), q, qd, reports)
+        marks.append((0, plant.codes, plant.braked.copy(), plant.mode, mode, False))
+    else:
+        for k in range(steps + 1):
+            time = times[k]
+            held_before = plant.held
+            control = k % hold == 0
+            if watching or (control and float_step is None):
+                q_now, qd_now = np.array(q), np.array(qd)
+            if watching:
+                plant.advance(time, -1 if mode_steps is None else int(np.floor(k / mode_steps + 1e-9)),
+                              q_now, qd_now)
+                watching = plant.watching              # only an event taken here ends the watch
+            if len(plant.reports) > 1:
+                config, mode = plant.known(time)
+            if control and float_step is None:
+                ref = ref_at(k)
+                if noise_std > 0:
+                    noise = rng.normal(0.0, noise_std, 2 * n)
+                    q_seen, qd_seen = q_now + noise[:n], qd_now + noise[n:]
                 else:
-                    out = controller.step(time, Measurement(q_seen, qd_seen, ref[0], ref[1], ref[2], None,
-                                                            None, config, plant.held,
-                                                            None if mode < 0 else mode))
-            except MeasurementError as exc:   # the run cannot go on: as a non-finite torque
-                raise FloatingPointError(f"the controller refused the sample at t = {time:.4f} s: "
-                                         f"{exc}") from None
-            u = out.u
-            if type(u) is not np.ndarray or u.dtype is not _FLOAT64:
-                u = np.asarray(u, float)
-            if u.shape != (n,) or not _all_finite(command := u.tolist()):
-                raise FloatingPointError(f"controller returned a non-finite or mis-shaped torque at t = {time:.4f} s")
-            if out.brakes is not None:
-                for j in np.flatnonzero(np.asarray(out.brakes, bool) != plant.braked):
-                    plant.set_brake(time, int(j), bool(out.brakes[j]))
-            if out.status:
-                for name, value in out.status.items():
-                    samples, values = reports.setdefault(name, ([], []))
-                    samples.append(k), values.append(value)
-        elif reference.table is None:
-            ref_at(k)                        # tabulate the reference at every sample
-        held = plant.held if plant.any_held else None
-        if held is not None and (held & ~held_before).any():
-            qd = engage_brakes(robot, np.array(q), np.array(qd), held).tolist()
-        applied = command if plant.all_actuated else np.where(plant.actuated, command, 0.0).tolist()
-        d_start, d_mid, d_end = dist_at(k)
-        log_q(q), log_qd(qd), log_tau(applied), log_cmd(command), log_dist(d_start)
-        if held is not None:
-            if held is not held_last:            # the joints held changed: bind their kernels
-                held_motion, held_torque = _held_dynamics(robot, held)
-                held_last = held
-            holding_log[k] = held_torque(q, qd, [a + d for a, d in zip(applied, d_start)])
-        signature = (plant.version, plant.mode, mode, config)
-        if signature != last_signature:
-            marks.append((k, plant.codes, plant.braked.copy(), plant.mode, mode, config != plant.initial))
-            last_signature = signature
-        if k == steps:
-            break
-        q, qd, finite = step(free_motion if held is None else held_motion, h, q, qd, applied,
-                             d_start, d_mid, d_end)
-        if not finite:
-            raise FloatingPointError(f"simulation diverged at t = {time:.4f} s")
+                    q_seen, qd_seen = q_now, qd_now
+                for sensor_fault in sensor_faults:
+                    q_seen, qd_seen = sensor_fault.read(time, q_seen, qd_seen)
+            if control:
+                try:
+                    if float_step is not None:
+                        out = float_step(time, (q, qd, *reference.lists[k]))
+                    else:
+                        out = controller.step(time, Measurement(q_seen, qd_seen, ref[0], ref[1], ref[2], None,
+                                                                None, config, plant.held,
+                                                                None if mode < 0 else mode))
+                except MeasurementError as exc:
+                    raise _refused(time, exc) from None
+                command = _command(out, n, time, k, reports)
+                if out.brakes is not None:
+                    for j in np.flatnonzero(np.asarray(out.brakes, bool) != plant.braked):
+                        plant.set_brake(time, int(j), bool(out.brakes[j]))
+            elif reference.table is None:
+                ref_at(k)                        # tabulate the reference at every sample
+            held = plant.held if plant.any_held else None
+            if held is not None and (held & ~held_before).any():
+                qd = engage_brakes(robot, np.array(q), np.array(qd), held).tolist()
+            applied = command if plant.all_actuated else np.where(plant.actuated, command, 0.0).tolist()
+            d_start, d_mid, d_end = dist_at(k)
+            log_q(q), log_qd(qd), log_tau(applied), log_cmd(command), log_dist(d_start)
+            if held is not None:
+                if held is not held_last:            # the joints held changed: bind their kernels
+                    held_motion, held_torque = _held_dynamics(robot, held)
+                    held_last = held
+                holding_log[k] = held_torque(q, qd, [a + d for a, d in zip(applied, d_start)])
+            signature = (plant.version, plant.mode, mode, config)
+            if signature != last_signature:
+                marks.append((k, plant.codes, plant.braked.copy(), plant.mode, mode, config != plant.initial))
+                last_signature = signature
+            if k == steps:
+                break
+            q, qd, finite = step(free_motion if held is None else held_motion, h, q, qd, applied,
+                                 d_start, d_mid, d_end)
+            if not finite:
+                raise FloatingPointError(f"simulation diverged at t = {time:.4f} s")
 
     logs = _piecewise_logs(marks, steps + 1)
     q_ref, qd_ref = reference.tables()
@@ -342,6 +340,56 @@ def run(controller: Controller, robot, scenario: Scenario) -> Result:
 
 
 _FLOAT64 = np.dtype(np.float64)
+
+
+def _refused(time: float, exc: MeasurementError) -> FloatingPointError:
+    """The error that ends a run whose controller refused a sample (as a non-finite torque)."""
+    return FloatingPointError(f"the controller refused the sample at t = {time:.4f} s: {exc}")
+
+
+def _command(out, n: int, time: float, k: int, reports: dict) -> list[float]:
+    """The torque of the controller's command ``out`` at sample ``k`` as n floats, its status
+    figures recorded in ``reports``; FloatingPointError if it is mis-shaped or not finite."""
+    u = out.u
+    if type(u) is not np.ndarray or u.dtype is not _FLOAT64:
+        u = np.asarray(u, float)
+    if u.shape != (n,) or not _all_finite(command := u.tolist()):
+        raise FloatingPointError(f"controller returned a non-finite or mis-shaped torque at t = {time:.4f} s")
+    if out.status:
+        for name, value in out.status.items():
+            samples, values = reports.setdefault(name, ([], []))
+            samples.append(k), values.append(value)
+    return command
+
+
+def _uneventful_loop(float_step, hold: int, steps: int, times: list, reference, disturbance,
+                     integrator: tuple, q: list, qd: list, reports: dict) -> dict[str, list]:
+    """The loop of :func:`run` when nothing can happen during the run: no fault, mode process,
+    brake, held joint, passive joint, noise or sensor fault, a tabulated reference and a
+    float-input guarded law (``float_step``, :func:`_float_step`).  The same operations as the
+    general loop in the same order, without its per-sample event bookkeeping; returns its
+    rows (q, q̇, the applied and commanded torques, the disturbance at each sample)."""
+    step, motion, h = integrator
+    refs = reference.lists
+    d0, dm, d1 = disturbance.tabulated(len(times))
+    qs, qds, commands = [q], [qd], []
+    command = None
+    k = 0
+    try:
+        for k in range(steps + 1):
+            if k % hold == 0:
+                command = _command(float_step(times[k], (q, qd, *refs[k])), len(q), times[k], k,
+                                   reports)
+            commands.append(command)
+            if k == steps:
+                break
+            q, qd, finite = step(motion, h, q, qd, command, d0[k], dm[k], d1[k])
+            if not finite:
+                raise FloatingPointError(f"simulation diverged at t = {times[k]:.4f} s")
+            qs.append(q), qds.append(qd)
+    except MeasurementError as exc:
+        raise _refused(times[k], exc) from None
+    return {"q": qs, "qd": qds, "tau": commands, "cmd": commands, "dist": d0}
 
 
 def _float_step(controller, n: int) -> Callable | None:
@@ -411,7 +459,8 @@ class _ReferenceSamples:
     def __init__(self, reference, t: np.ndarray):
         self.reference, self.t = reference, t
         self.table = reference(t[:, None]) if type(reference) is QuinticTrajectory else None
-        self._lists = None if self.table is None else tuple(zip(*(x.tolist() for x in self.table)))
+        #: per sample, the tabulated (position, velocity, acceleration) as lists of floats
+        self.lists = None if self.table is None else tuple(zip(*(x.tolist() for x in self.table)))
         self.rows: list[tuple] = []
 
     def at(self, k: int) -> tuple:
@@ -421,10 +470,6 @@ class _ReferenceSamples:
         sample = self.reference(self.t[k])
         self.rows.append(sample)
         return sample
-
-    def lists(self, k: int) -> tuple[list, list, list]:
-        """The tabulated position, velocity and acceleration at sample ``k`` as lists of floats."""
-        return self._lists[k]
 
     def tables(self) -> tuple[np.ndarray, np.ndarray]:
         """The reference positions and velocities of every sample taken, one row each."""
@@ -447,6 +492,15 @@ class _DisturbanceSamples:
         if type(disturbance) is GaussianSine and disturbance.amplitude.shape in ((1,), (n,)):
             self.table = tuple(np.broadcast_to(disturbance(times[:, None]), (t.size, n)).tolist()
                                for times in (t, t + 0.5 * h, t + h))
+
+    def tabulated(self, samples: int) -> tuple[list, list, list]:
+        """The three stage tables (``samples`` rows each; zero rows without a disturbance)."""
+        if self.table is not None:
+            return self.table
+        if self.disturbance is None:
+            zeros = [self.zero] * samples
+            return zeros, zeros, zeros
+        return tuple(map(list, zip(*map(self.at, range(samples)))))
 
     def at(self, k: int) -> tuple[list, list, list]:
         if self.table is not None:
