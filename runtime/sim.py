@@ -25,7 +25,7 @@ from runtime.errors import MeasurementError
 from runtime.events import ActuatorFault, BrakeCommand, Event, SensorFault
 from runtime.integration import rk4_step
 from runtime.indexes import DEFAULT_INDEXES, INDEXES
-from runtime.laws.base import JOINT_FIELDS, Controller, GuardedLaw, Measurement
+from runtime.laws.base import JOINT_FIELDS, Controller, ExplicitPlantLaw, GuardedLaw, Measurement
 from runtime.modes import MarkovModes
 from runtime.robots import actuation
 from runtime.robots.actuation import ACTIVE, FREE, LOCKED
@@ -395,11 +395,14 @@ def _uneventful_loop(float_step, hold: int, steps: int, times: list, reference, 
 def _float_step(controller, n: int) -> Callable | None:
     """The controller's ``step_floats`` where the loop may hand it its own lists of floats:
     a :class:`~runtime.laws.base.GuardedLaw` with ``float_inputs`` that reads exactly the
-    joint fields (q, q̇, q^d, q̇^d, q̈^d, n each) and keeps the guarded step; else None (the
-    controller gets a :class:`~runtime.laws.base.Measurement`)."""
+    joint fields (q, q̇, q^d, q̇^d, q̈^d, n each) and keeps the guarded step and its checks
+    (a robot-derived :class:`~runtime.laws.base.ExplicitPlantLaw` reads nothing else); else
+    None (the controller gets a :class:`~runtime.laws.base.Measurement`)."""
+    cls = type(controller)
     if not (isinstance(controller, GuardedLaw) and controller.float_inputs
-            and type(controller).step is GuardedLaw.step
-            and type(controller)._checked is GuardedLaw._checked
+            and cls.step is GuardedLaw.step and cls._advance_checked is GuardedLaw._advance_checked
+            and (cls._checked is GuardedLaw._checked
+                 or (cls._checked is ExplicitPlantLaw._checked and controller.measured is None))
             and controller.inputs == tuple((name, n) for name in JOINT_FIELDS)):
         return None
     return controller.step_floats

@@ -158,10 +158,11 @@ def checked_time(t, stateful: bool, previous: float | None) -> float:
     return t
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class Advance:
     """What one step computes before anything is committed: the command's ``u``, the law's next
-    state (``None`` for a law without state) and its status figures."""
+    state (``None`` for a law without state) and its status figures.  (Not frozen: it lives
+    for one step, and a frozen dataclass costs about a microsecond more to build.)"""
 
     u: np.ndarray
     state: np.ndarray | None = None

@@ -71,11 +71,14 @@ class ComputedTorqueLaw(GuardedLaw):
                                   [-o.C, -o.D, self.Kp, self.Kd]])
         self._inverse = getattr(nominal_robot, "unchecked_inverse_dynamics", None)
         self.float_inputs = self._inverse is not None     # the arm's float kernel serves
+        self.commit(self.initial_state())
 
-    def initial_state(self) -> np.ndarray:
-        return self.outer.initial_state()
+    def initial_state(self):
+        """x_K = 0: an array, or a list of floats where the arm's float kernel serves."""
+        state = self.outer.initial_state()
+        return state.tolist() if self.float_inputs else state
 
-    def commit(self, state: np.ndarray) -> None:
+    def commit(self, state) -> None:
         self.outer.commit(state)
 
     def advance(self, t: float, m: Measurement) -> Advance:
@@ -89,15 +92,15 @@ class ComputedTorqueLaw(GuardedLaw):
 
     def advance_floats(self, t: float, values) -> Advance:
         """The same product on the fields as floats, τ by the arm's inverse-dynamics kernel
-        (``unchecked_inverse_dynamics``, Eq. 2.1); the next x_K is a view of the product."""
+        (``unchecked_inverse_dynamics``, Eq. 2.1); x_K is carried as a list of floats (the
+        product's first rows), so that nothing is converted twice."""
         q, qd, q_ref, qd_ref, qdd_ref = values
         e = [r - x for r, x in zip(q_ref, q)]
         s = self.output_scale
-        z = np.array(self.outer.state.tolist() + [s * x for x in e] + e
-                     + [r - x for r, x in zip(qd_ref, qd)])
-        stacked = self._stacked.dot(z)
+        z = self.outer.state + [s * x for x in e] + e + [r - x for r, x in zip(qd_ref, qd)]
+        stacked = self._stacked.dot(np.fromiter(z, float, len(z))).tolist()
         ns = self._states
-        accel = [a + b for a, b in zip(qdd_ref, stacked[ns:].tolist())]
+        accel = [a + b for a, b in zip(qdd_ref, stacked[ns:])]
         return Advance(self._inverse(q, qd, accel), stacked[:ns])
 
 

@@ -476,7 +476,10 @@ class PlanarArm:
     def unchecked_inverse_dynamics(self, q, qd, qdd) -> list[float]:
         """:meth:`inverse_dynamics` on sequences of n floats, unchecked, as a list of floats
         (the kernel of ``runtime.robots.planar_kernels``; numpy's result where it refuses)."""
-        return self.unchecked_torque(q, qd, qd, qdd)
+        try:
+            return self._kernels.torque(q, qd, qd, qdd)
+        except (ValueError, ArithmeticError):
+            return self.unchecked_torque(q, qd, qd, qdd)
 
     def unchecked_torque(self, q, qd, v, a) -> list[float]:
         """M(q) a + C(q, q̇) v + F(q̇) + G(q) (Eq. 2.1 in the regressor form of Property 4.1)
