@@ -66,6 +66,14 @@ class Command:
     brakes: np.ndarray | None = None
     status: Mapping[str, float] = field(default_factory=dict)
 
+    def __init__(self, u, brakes=None, status=None):
+        # The fields written into the instance dictionary directly: a third of the cost of
+        # the frozen dataclass's generated __init__ (one object.__setattr__ per field), on
+        # every step of every law.  ``status`` None means no figures ({}).
+        fields = self.__dict__
+        fields["u"], fields["brakes"] = u, brakes
+        fields["status"] = {} if status is None else status
+
 
 class Controller(Protocol):
     """A discrete-time control law run every ``dt`` seconds."""
@@ -296,8 +304,12 @@ class GuardedLaw:
             # refuses.  (No np.errstate here: it slows every ufunc of the law by about 10 %.)
             raise MeasurementError(f"the law's arithmetic failed on this sample: {exc}") from None
         u, state = out.u, out.state
-        if not ((finite_floats(u) if type(u) is list else all_finite(u))
-                and (state is None or all_finite(state))):
+        if type(u) is list and (state is None or type(state) is list):
+            finite = _isfinite(sum(u) if state is None else sum(u) + sum(state)) or (
+                finite_floats(u) and (state is None or finite_floats(state)))
+        else:
+            finite = all_finite(u) and (state is None or all_finite(state))
+        if not finite:
             produced = (np.asarray(u, float),) if state is None else \
                 (np.asarray(u, float), np.asarray(state, float))
             refuse_non_finite(("u", "state"), produced, "the law's arithmetic gave a non-finite "
