@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from functools import partial
 
 import numpy as np
 
@@ -47,7 +48,7 @@ from runtime.artifact import Group
 from runtime.errors import ArtifactError
 from runtime.robots.linearization import Linearization
 from runtime.robots.actuation import constrained_dynamics
-from runtime.robots.planar_kernels import HeldKernels, held_kernels, kernels
+from runtime.robots.planar_kernels import HeldKernels, held_kernels, kernels, regressor3
 
 #: The ``model`` attribute of a stored planar arm (:func:`to_group`).
 NAME = "planar_arm"
@@ -125,7 +126,7 @@ class PlanarArm:
 
     __slots__ = ("_masses", "_lengths", "_coms", "_inertias", "_friction", "_gravity",
                  "_payload", "_joint_inertias", "_first_moments", "_coupling", "_lower",
-                 "_lower_t", "_gravity_moments", "_kernels", "_held_kernels")
+                 "_lower_t", "_gravity_moments", "_kernels", "_held_kernels", "_regressor3")
 
     def __init__(self, masses, lengths, coms, inertias, *, viscous_friction=0.0, gravity=0.0,
                  payload=0.0):
@@ -172,6 +173,8 @@ class PlanarArm:
             array.setflags(write=False)
         self._kernels = kernels(self._coupling, self._gravity_moments, self._friction)
         self._held_kernels: dict[tuple, HeldKernels] = {}     # per lock pattern, on first use
+        self._regressor3 = partial(regressor3, float(lengths[0]), float(lengths[1]),
+                                   float(gravity)) if n == 3 else None
 
     # ------------------------------------------------------------------ parameters
 
@@ -637,6 +640,16 @@ class PlanarArm:
             Y (θ_1 − θ_2) is their model difference.
         """
         n = self._masses.size
+        if self._regressor3 is not None:     # three links: the closed form on floats
+            values = [self._joint_vector(x, name).tolist() for x, name in
+                      ((q, "q"), (qd, "qd"), (v, "v"), (a, "a"))]
+            try:
+                rows = self._regressor3(*values)
+            except (ValueError, ArithmeticError):           # math refuses a non-finite angle
+                rows = [[math.nan]]
+            if math.isfinite(sum(map(sum, rows))):
+                return np.array(rows)
+            # a non-finite entry: numpy's result below (its NaN and inf pattern)
         phi, cos_d, sin_d = self._angle_differences(q)
         qd = self._joint_vector(qd, "qd")
         phid = self._lower @ qd

@@ -333,3 +333,42 @@ def _model3_full(k: Constants3, q, qd):
     """M (full, lists) and b of :func:`model3`, in the form of ``_model``."""
     M11, M12, M13, M22, M23, M33, b1, b2, b3 = model3(k, q, qd)
     return [[M11, M12, M13], [M12, M22, M23], [M13, M23, M33]], [b1, b2, b3]
+
+
+def regressor3(l1: float, l2: float, gravity: float, q, qd, v, a, cos=math.cos,
+               sin=math.sin) -> list[list[float]]:
+    """The regressor Y(q, q̇, v, a) of Property 4.1 / Eq. (4.1) of a 3-link arm on floats,
+    rows of the columns (δ₁, β₁, f₁, δ₂, β₂, f₂, δ₃, β₃, f₃).
+
+    With φ = L q, ω = L q̇, W = L v, A = L a (absolute angles, rates and accelerations) and
+    c_kj = cos(φ_k − φ_j) A_j + sin(φ_k − φ_j) ω_j W_j, the absolute-angle torque of link k is
+    t_k = δ_k A_k + Σ_{j≠k} l_min(k,j) β_max(k,j) c_kj + g β_k cos φ_k, so ∂t_k/∂β_m is
+    l_k c_km above the diagonal (k < m) and F_m = Σ_{j<m} l_j c_mj + g cos φ_m on it; τ = Lᵀ t
+    + f_v ∘ q̇ sums each column from its row down.  ``l1``, ``l2`` are the first two link
+    lengths (m), ``gravity`` g (m/s²); the arguments are sequences of three floats.
+    """
+    q1, q2, q3 = q
+    w1 = qd[0]
+    w2 = w1 + qd[1]
+    w3 = w2 + qd[2]
+    W1 = v[0]
+    W2 = W1 + v[1]
+    W3 = W2 + v[2]
+    A1 = a[0]
+    A2 = A1 + a[1]
+    A3 = A2 + a[2]
+    q23 = q2 + q3
+    c2, c3, c23 = cos(q2), cos(q3), cos(q23)
+    s2, s3, s23 = sin(q2), sin(q3), sin(q23)
+    x1, x2, x3 = w1 * W1, w2 * W2, w3 * W3
+    p2 = q1 + q2
+    F1 = gravity * cos(q1)
+    F2 = l1 * (c2 * A1 + s2 * x1) + gravity * cos(p2)
+    F3 = l1 * (c23 * A1 + s23 * x1) + l2 * (c3 * A2 + s3 * x2) + gravity * cos(p2 + q3)
+    U12 = l1 * (c2 * A2 - s2 * x2)                   # l₁ c₁₂: sin(φ₁ − φ₂) = −sin q₂
+    U13 = l1 * (c23 * A3 - s23 * x3)
+    U23 = l2 * (c3 * A3 - s3 * x3)
+    B3 = U23 + F3
+    return [[A1, F1, qd[0], A2, U12 + F2, 0.0, A3, U13 + B3, 0.0],
+            [0.0, 0.0, 0.0, A2, F2, qd[1], A3, B3, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, A3, F3, qd[2]]]
