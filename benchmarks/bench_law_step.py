@@ -4,7 +4,8 @@
 For one golden artifact of every robot kind, times ``law.step`` (time and field checks, the
 law's arithmetic, the finiteness check of the command and next state, the LPV region, the
 torque limit when the artifact has one, then the commit) against the law's bare arithmetic,
-``law.advance`` followed by ``law.commit``, and against the law with its arithmetic before
+``law.advance`` followed by ``law.commit``, against ``law.step_floats`` (the fields as lists,
+the entry the simulation loop uses), and against the law with its arithmetic before
 issue 14 (``previous_sim.previous_law``), interleaved in short windows of process CPU time,
 best window of each (the machine is shared).  "kernel" is one call of the nominal arm's
 ``unchecked_torque`` (``runtime.robots.planar_kernels``), which every robot law calls once
@@ -60,6 +61,17 @@ def bare(law, samples) -> float:
     t0 = time.process_time()
     for k, m in enumerate(samples):
         law.commit(law.advance(k * law.dt, m).state)
+    return (time.process_time() - t0) / len(samples)
+
+
+def floats(law, samples) -> float:
+    """Process CPU seconds per ``law.step_floats`` (the entry ``runtime.sim.run`` uses for a
+    law with ``float_inputs``: the fields as lists, the same checks) from a reset law."""
+    values = [tuple(getattr(m, name).tolist() for name, _ in law.inputs) for m in samples]
+    law.reset()
+    t0 = time.process_time()
+    for k, v in enumerate(values):
+        law.step_floats(k * law.dt, v)
     return (time.process_time() - t0) / len(samples)
 
 
@@ -119,20 +131,23 @@ def main():
         against_baseline(args)
         return
     from previous_sim import previous_law
-    print("artifact         | us per step: kernel  bare  checked | overhead us | previous checked  ratio")
+    print("artifact         | us per step: kernel  bare  checked  floats | overhead us | previous checked  ratio")
     for name in args.names:
         law = runtime.load(ROOT / "artifacts" / f"{name}.h5")
         old = previous_law(law)
         samples = measurements(3, args.steps)
-        k = b = g = p = np.inf
+        k = b = g = f = p = np.inf
         for _ in range(args.repeats):                    # interleaved: same machine load
             k = min(k, kernel(law, samples) * 1e6)
             b = min(b, bare(law, samples) * 1e6)
             g = min(g, guarded(law, samples) * 1e6)
+            if law.float_inputs:
+                f = min(f, floats(law, samples) * 1e6)
             if old is not None:
                 p = min(p, guarded(old, samples) * 1e6)
         previous = f"{p:16.1f} {p / g:6.2f}" if old is not None else f"{'(unchanged)':>16s}"
-        print(f"{name:16s} | {k:19.1f} {b:5.1f} {g:8.1f} | {g - b:11.1f} | {previous}")
+        shown = f"{f:7.1f}" if law.float_inputs else f"{'-':>7s}"
+        print(f"{name:16s} | {k:19.1f} {b:5.1f} {g:8.1f} {shown} | {g - b:11.1f} | {previous}")
 
 
 if __name__ == "__main__":
