@@ -227,6 +227,11 @@ def run(controller: Controller, robot, scenario: Scenario) -> Result:
     ``constrained_dynamics``, and the brake torques, once per sample where they are logged,
     by its ``unchecked_holding_torque``, else ``constrained_dynamics``; a reference or
     disturbance of a known closed form is sampled for the whole run in one vectorized call.
+    A guarded law with float inputs that reads only the joint fields is stepped through its
+    ``step_floats`` on the loop's own lists (the same checks, no Measurement per sample), and
+    a run in which nothing can happen (no fault, mode process, brake, held or passive joint,
+    noise or sensor fault) takes :func:`_uneventful_loop`, the same operations without the
+    per-sample event bookkeeping.
     """
     ratio = controller.dt / scenario.dt
     hold = int(round(ratio))
