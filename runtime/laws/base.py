@@ -66,6 +66,14 @@ class Command:
     brakes: np.ndarray | None = None
     status: Mapping[str, float] = field(default_factory=dict)
 
+    def __init__(self, u, brakes=None, status=None):
+        # The fields written into the instance dictionary directly: a third of the cost of
+        # the frozen dataclass's generated __init__ (one object.__setattr__ per field), on
+        # every step of every law.  ``status`` None means no figures ({}).
+        fields = self.__dict__
+        fields["u"], fields["brakes"] = u, brakes
+        fields["status"] = {} if status is None else status
+
 
 class Controller(Protocol):
     """A discrete-time control law run every ``dt`` seconds."""
@@ -158,10 +166,11 @@ def checked_time(t, stateful: bool, previous: float | None) -> float:
     return t
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class Advance:
     """What one step computes before anything is committed: the command's ``u``, the law's next
-    state (``None`` for a law without state) and its status figures."""
+    state (``None`` for a law without state) and its status figures.  (Not frozen: it lives
+    for one step, and a frozen dataclass costs about a microsecond more to build.)"""
 
     u: np.ndarray
     state: np.ndarray | None = None
@@ -253,7 +262,7 @@ class GuardedLaw:
             if type(value) is not _NDARRAY or value.dtype is not FLOAT64 or value.shape != shape:
                 return self._checked(self._converted(measurement, given))
             values.append(value.tolist())
-        if not finite_floats([sum(v) for v in values]):   # finite sums: every entry finite
+        if not _isfinite(sum(map(sum, values))):       # a finite total: every entry finite
             refuse_non_finite(self._names, given, "")
         return measurement, values
 
@@ -266,11 +275,27 @@ class GuardedLaw:
 
     def step(self, t: float, measurement: Measurement) -> Command:
         """One control period: the command, or MeasurementError with the state unchanged."""
-        stateful = self.stateful
-        if type(t) is not float or not _isfinite(t) or (stateful and not (
+        if type(t) is not float or not _isfinite(t) or (self.stateful and not (
                 (t > self._previous_t) if self._previous_t is not None else t >= 0)):
-            t = checked_time(t, stateful, self._previous_t)      # names what is wrong
+            t = checked_time(t, self.stateful, self._previous_t)      # names what is wrong
         m, values = self._checked(measurement)
+        return self._advance_checked(t, m, values)
+
+    def step_floats(self, t: float, values: tuple[list, ...]) -> Command:
+        """:meth:`step` of a law with ``float_inputs`` on the fields of ``inputs`` given as
+        lists of floats of their lengths (the caller guarantees the types and lengths, as
+        ``runtime.sim.run`` does for its own state): the time and every entry's finiteness
+        are checked, and refused, as by :meth:`step`."""
+        if type(t) is not float or not _isfinite(t) or (self.stateful and not (
+                (t > self._previous_t) if self._previous_t is not None else t >= 0)):
+            t = checked_time(t, self.stateful, self._previous_t)
+        if not _isfinite(sum(map(sum, values))):       # a finite total: every entry finite
+            refuse_non_finite(self._names, tuple(map(np.array, values)), "")
+        return self._advance_checked(t, None, values)
+
+    def _advance_checked(self, t: float, m: Measurement | None, values) -> Command:
+        """The law's step on a checked sample (``m``, or only its ``values`` for a law with
+        ``float_inputs``): its arithmetic, the finiteness of what it gives, the commit."""
         try:
             out = self.advance_floats(t, values) if self.float_inputs else self.advance(t, m)
         except (ArithmeticError, np.linalg.LinAlgError, ExpressionError, RuntimeWarning) as exc:
@@ -279,15 +304,21 @@ class GuardedLaw:
             # refuses.  (No np.errstate here: it slows every ufunc of the law by about 10 %.)
             raise MeasurementError(f"the law's arithmetic failed on this sample: {exc}") from None
         u, state = out.u, out.state
-        if not (all_finite(u) and (state is None or all_finite(state))):
+        if type(u) is list and (state is None or type(state) is list):
+            finite = _isfinite(sum(u) if state is None else sum(u) + sum(state)) or (
+                finite_floats(u) and (state is None or finite_floats(state)))
+        else:
+            finite = all_finite(u) and (state is None or all_finite(state))
+        if not finite:
             produced = (np.asarray(u, float),) if state is None else \
                 (np.asarray(u, float), np.asarray(state, float))
             refuse_non_finite(("u", "state"), produced, "the law's arithmetic gave a non-finite "
                               "result from a finite sample: ")
         if type(u) is not _NDARRAY:
             u = np.array(u)
-        command = limited(u, self.torque_limit, out.status)
-        if stateful:
+        command = Command(u, None, out.status) if self.torque_limit is None else \
+            limited(u, self.torque_limit, out.status)
+        if self.stateful:
             self.commit(state)
             self._previous_t = t
         return command
