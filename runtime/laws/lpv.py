@@ -57,6 +57,7 @@ from runtime.lpv_formulas import (ControllerHat, LPVController, combine, of_cons
                                   state_feedback_form)
 from runtime.lpv_plant import ExpressionBasis, ExpressionPlant, QuasiLPVPlant
 from runtime.stored import robot_from_group
+from runtime.underactuated import PhaseLPVPlant
 
 # ---------------------------------------------------------------------------- the laws
 
@@ -322,6 +323,8 @@ def plant_split(plant) -> PlantSplit | None:
     if isinstance(plant, QuasiLPVPlant):
         return PlantSplit(dict(plant.constants),
                           lambda rho: quasi_lpv_a(plant.robot, *plant.configuration(rho)))
+    if isinstance(plant, PhaseLPVPlant):
+        return PlantSplit(dict(plant.constant), lambda rho: plant(rho[None])["A"][0])
     if not isinstance(plant, ExpressionPlant):
         return None
     blocks = {k: m for k, m in plant.matrices.items() if k != "A"}
