@@ -16,7 +16,6 @@ from runtime.errors import ArtifactError, ExpressionError
 from runtime.sim import run
 from runtime.stored import result_to_items, robot_to_group, scenario_to_group
 from synth.artifact import new_root, write_artifact
-from runtime.errors import ArtifactError
 from synth.errors import SpecError, SynthesisError
 from synth.kinds import KINDS
 from synth.scenario_spec import SimulationPlan
