@@ -119,9 +119,19 @@ class SensorFault:
             raise ValueError(f"sensor fault needs a finite time >= 0 and a finite offset, got "
                              f"{self.time}, {self.offset}")
 
+    @property
+    def event(self) -> str:
+        """The run's event name when the fault starts acting: ``fault_sensor_q`` (a JPF) or
+        ``fault_sensor_qd`` (a JVF)."""
+        return f"fault_sensor_{self.signal}"
+
+    def acts(self, t: float) -> bool:
+        """Whether the fault corrupts the reading at ``t``."""
+        return t >= self.time - 1e-12
+
     def read(self, t: float, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The measured (q, q̇) at ``t`` with this fault acting (new arrays when it acts)."""
-        if t < self.time - 1e-12:
+        if not self.acts(t):
             return q, qd
         q, qd = q.copy(), qd.copy()
         value = q if self.signal == "q" else qd

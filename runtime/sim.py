@@ -39,7 +39,8 @@ class Scenario:
     The plant starts at rest on the reference's initial position, in ``initial_configuration``
     (one letter per joint, ``A`` or ``P``; default all active) with the joints of
     ``initial_locked`` held.  ``sensor_faults`` corrupt the measured q or q̇ of one joint from a
-    time on (the plant is unaffected).  ``index_horizon`` is the t_r of Eqs. (2.23)–(2.24); it defaults
+    time on (the plant is unaffected; the first corrupted reading is the run's event
+    ``fault_sensor_q`` or ``fault_sensor_qd``).  ``index_horizon`` is the t_r of Eqs. (2.23)–(2.24); it defaults
     to the time the reference comes to rest, or the end of a shorter run.  ``noise_std``
     (rad, rad/s) adds seeded Gaussian noise to the measured q and q̇.  ``indexes`` names the
     entries of ``runtime.indexes.INDEXES`` to compute.
@@ -260,6 +261,7 @@ def run(controller: Controller, robot, scenario: Scenario) -> Result:
     command = [0.0] * n
     noise_std = scenario.noise_std
     sensor_faults = scenario.sensor_faults
+    sensor_started = [False] * len(sensor_faults)
     ref_at, dist_at = reference.at, disturbance.at
     config, mode = plant.known(0.0)
     for k in range(steps + 1):
@@ -280,7 +282,10 @@ def run(controller: Controller, robot, scenario: Scenario) -> Result:
                 q_seen, qd_seen = q_now + noise[:n], qd_now + noise[n:]
             else:
                 q_seen, qd_seen = q_now, qd_now
-            for sensor_fault in sensor_faults:
+            for number, sensor_fault in enumerate(sensor_faults):
+                if not sensor_started[number] and sensor_fault.acts(time):
+                    sensor_started[number] = True      # the first corrupted reading: an event
+                    plant.events.append(Event(time, sensor_fault.event, sensor_fault.joint))
                 q_seen, qd_seen = sensor_fault.read(time, q_seen, qd_seen)
             try:
                 out = controller.step(time, Measurement(q_seen, qd_seen, ref[0], ref[1], ref[2], None, None,

@@ -76,6 +76,8 @@ def test_closed_loop_position_fault_is_isolated_and_replaced():
     k = np.searchsorted(faulty.t, 0.2 - 1e-9)
     assert np.all(faulty.logs["jpf_joint"][:k] == -1) and np.all(faulty.logs["jpf_joint"][k:] == 1)
     assert np.all(clean.logs["jpf_joint"] == -1) and np.all(clean.logs["jvf_joint"] == -1)
+    assert [(e.time, e.what, e.joint) for e in faulty.events] == [(faulty.t[k], "fault_sensor_q", 1)]
+    assert clean.events == ()
     assert faulty.logs["jpf_residual"][k] > 0.01 > clean.logs["jpf_residual"].max()
     final = [np.abs(CHAIN.load_pose(r.q[-1]) - END).max() for r in results]
     assert final[1] == pytest.approx(final[0], abs=1e-9)
