@@ -671,8 +671,9 @@ def cooperative_lpv_parts() -> tuple[Part, ...]:
 def fdi_part(arms: int = 2) -> Part:
     """``fdi_cooperative``'s detection and training settings and its trained networks
     (Sect. 8.4, ``runtime.laws.fdi``): ni = 3 n_arm + 3 inputs and h hidden units of each
-    arm's MLP, C RBF centres, nc = 2 n + 1 classes, S design states, R training paths, V and
-    Vr validation patterns of an MLP and of the RBF."""
+    arm's MLP, C RBF centres, nc = 2 n + 1 classes, S design states, R training paths, F
+    faulty training (path, time) pairs, H held-out paths, V and Vr validation patterns of an
+    MLP and of the RBF."""
     g, p = "solution/fdi", "problem/fdi"
     mlp = tuple(entry for i in range(1, arms + 1) for entry in (
         Entry(f"{g}/mlp{i}/x_mean", F, ("ni",), "", f"arm {i} MLP (8.11): input mean [q, q̇, τ, h]"),
@@ -700,12 +701,14 @@ def fdi_part(arms: int = 2) -> Part:
         Entry(p, F, (), "rad/s", "δ of the low-velocity flags ζ", attr="delta", bound="> 0"),
         Entry(p, I, (), "", "d: consecutive samples of one class to declare a fault",
               attr="d", bound="> 0"),
-        Entry(f"{p}/training_ends", F, ("R", 3), "m, m, rad", "end load poses of the fault-free "
-              "training paths (from the path's start)"),
-        Entry(p, F, (), "s", "duration of every training run", attr="training_duration",
-              bound="> 0"),
-        Entry(p, F, (), "s", "fault time of the faulty training runs", attr="fault_time",
-              bound="> 0"),
+        Entry(f"{p}/training_paths", F, ("R", 5), "m, m, rad, s, kg", "fault-free training "
+              "paths: end load pose (from the path's start), duration, load mass"),
+        Entry(f"{p}/training_faults", F, ("F", 2), ", s", "faulty training runs (FSJF and LJF "
+              "at every joint each): path row (0-based), fault time"),
+        Entry(p, F, (), "s", "a faulty training run stops this long after its fault",
+              attr="fault_window", bound="> 0"),
+        Entry(f"{p}/held_out_paths", F, ("H", 5), "m, m, rad, s, kg", "paths never trained on, "
+              "replayed by the certificate (columns as training_paths)"),
         Entry(p, I, (), "", "hidden units of each MLP", attr="hidden", bound="> 0"),
         Entry(p, I, (), "", "RBF centres per class (k-means)", attr="centres_per_class",
               bound="> 0"),
@@ -713,6 +716,8 @@ def fdi_part(arms: int = 2) -> Part:
               attr="seed", bound=">= 0"),
         Entry(f"{g}/thresholds", F, (4,), "m+rad, m+rad, m/s+rad/s, m/s+rad/s",
               "γ_p1, γ_p2, γ_v1, γ_v2 (8.5, 8.7, 8.9, 8.8)", bound="> 0"),
+        Entry(g, S, (), "", "SHA-256 of the training's configuration (equal keys: equal "
+              "networks)", attr="training_key"),
         Entry(f"{g}/design_q", F, ("S", "n"), "rad", "design states of the thresholds: q"),
         Entry(f"{g}/design_qd", F, ("S", "n"), "rad/s", "design states of the thresholds: q̇"),
         *mlp,

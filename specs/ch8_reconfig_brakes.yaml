@@ -28,13 +28,24 @@ detection:
   missed_isolation: 1.0e-3   # per sample
   design_states: 5
 training:
-  ends: [[0.25, 0.40, 10.0], [0.15, 0.40, -10.0], [0.25, 0.30, 5.0]]   # m, m, deg
-  duration: 2.0              # s
-  fault_time: 1.0            # s
+  paths:                     # fault-free runs: end pose (m, m, deg), duration (s), load (kg)
+    - {end: [0.15, 0.40, -10.0], duration: 0.6}
+    - {end: [0.25, 0.30, 5.0], duration: 0.6}
+    - {end: [0.23, 0.42, 8.0], duration: 0.7}
+    - {end: [0.26, 0.37, 10.0], duration: 0.8, fault_times: [0.3]}    # s: FSJF and LJF runs
+    - {end: [0.16, 0.33, -6.0], duration: 1.0, load_mass: 0.45}
+    - {end: [0.22, 0.31, -10.0], duration: 1.2, load_mass: 0.45, fault_times: [0.5]}
+    - {end: [0.18, 0.43, 5.0], duration: 1.5, load_mass: 0.45}
+    - {end: [0.26, 0.42, -4.0], duration: 1.6}
+    - {end: [0.15, 0.36, 9.0], duration: 2.0, load_mass: 0.45}
+    - {end: [0.24, 0.39, 10.0], duration: 2.0}
+  held_out:                  # never trained on, replayed by the certificate with the design path
+    - {end: [0.19, 0.38, 5.0], duration: 1.4, load_mass: 0.45}
+  fault_window: 0.25         # s: a faulty run stops this long after its fault
   hidden: 10
   centres_per_class: 3
   delta: 0.01                # rad/s
-  d: 5
+  d: 20                      # 0.2 s of one class (the book's 4 samples of 50 ms)
   seed: 0
 reconfiguration:
   strategy: brakes           # stop, hold, then from rest

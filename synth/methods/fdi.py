@@ -3,25 +3,30 @@ control of two UARMs (kind ``cooperative_hybrid``, Sect. 7.3).
 
 - Spec: the ``cooperative_hybrid`` settings (load preset, passive joints, gains, path) plus
   ``detection`` (noise σ, false-alarm and missed-isolation rates, design states) and
-  ``training`` (fault-free training paths, run length, fault time, network sizes, δ, d, seed).
+  ``training`` (fault-free training paths with their durations, load masses and fault
+  times, held-out paths, the faulty runs' window, network sizes, δ, d, seed).
 - Solve: the thresholds γ_p1, γ_p2, γ_v1, γ_v2 at path samples from σ and the rates
   (``synth.problems.fdi_thresholds``); the fault-free training runs → one MLP per arm
-  (8.11)–(8.12); a free-swinging and a locked run at every joint → the labelled residual
-  patterns (8.13) → the RBF classifier (``synth.problems.fdi_design``, ``fdi_training``).
+  (8.11)–(8.12); a free-swinging and a locked run at every joint at each training fault time
+  → the labelled residual patterns (8.13) → the RBF classifier (``synth.problems.fdi_design``,
+  ``fdi_training``).  The networks are trained once per process and training configuration
+  (:func:`training_key`; the specs of Sect. 8.6 share one training).
 - Reconfiguration (optional ``reconfiguration``): the post-fault laws and re-planning of
   Sects. 8.3, 8.5 (``runtime.laws.fdi_reconfiguration``), stored under
   /problem/reconfiguration; simulated ``cases`` may add FSJF, LJF, JPF and JVF faults.
 - Certify: the hybrid design's own certificate; the tails P(‖e‖ > γ) recomputed at the γ's
   (worst = α, β); the numpy networks' validation errors recomputed from the stored held-out
-  patterns against the training summary and against the trivial predictor; a fault-free
-  replay of the runtime law with noise σ on a training path: no JPF, JVF or neural alarm;
-  with a reconfiguration, a replay with joint A1 free-swinging: once the law switches, the
-  load ends on the re-planned target (1 mm, 1 deg).
+  patterns against the training summary and against the trivial predictor; on the design
+  path and the held-out paths (never trained on): the MLPs' prediction errors (figures) and
+  fault-free replays of the runtime law with noise σ: no JPF, JVF or neural alarm; with a
+  reconfiguration, a replay with joint A1 free-swinging: once the law switches, the load
+  ends on the re-planned target (1 mm, 1 deg).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import warnings
 from dataclasses import dataclass
 
@@ -38,11 +43,10 @@ from runtime.layouts import LAYOUTS
 from runtime.robots.closed_chain import K
 from runtime.sim import Scenario, run
 from runtime.stored import robot_from_group
-from runtime.trajectory import QuinticTrajectory
 from synth.problems import cooperative_hybrid as hybrid
 from synth.problems.cooperative import path_samples
-from synth.problems.fdi_design import (TrainingRun, classifier_patterns, perceptron_patterns,
-                                       simulate_run)
+from synth.problems.fdi_design import (TrainingRun, classifier_patterns, joint_reference,
+                                       perceptron_patterns, residuals, run_design, simulate_run)
 from synth.problems.fdi_thresholds import ThresholdDesign, design_thresholds, threshold_rates
 from synth.problems.fdi_training import fit_perceptron, fit_rbf, validation_split
 from synth.scenario_spec import MAX_SIMULATION_STEPS, SimulationPlan
@@ -57,26 +61,70 @@ FDI_KEYS = ("detection", "training", "simulation", "reconfiguration")
 CASE_FAULTS = {"free": None, "locked": None, "position": "q", "velocity": "qd"}
 
 
+#: Columns of a stored path row: end pose (m, m, rad), duration (s), load mass (kg).
+PATH_COLUMNS = 5
+
+
+def _path_run(row: np.ndarray, fault: ActuatorFault | None = None,
+              length: float | None = None) -> TrainingRun:
+    return TrainingRun(row[:3], float(row[3]), fault, float(row[4]), length)
+
+
 @dataclass(frozen=True)
 class Training:
-    """Training settings: fault-free paths' end poses (R, 3) (m, m, rad), run length and
-    fault time (s), MLP hidden units, RBF centres per class, δ (rad/s), d, seed."""
+    """Training settings (Sect. 8.6.1).
 
-    ends: np.ndarray
-    duration: float
-    fault_time: float
+    Attributes
+    ----------
+    paths : numpy.ndarray, shape (R, 5)
+        The training paths: end pose (m, m, rad) from the design's start, duration (s), load
+        mass (kg).  Those without a fault time train the MLPs, the others the RBF.
+    faults : numpy.ndarray, shape (F, 2)
+        (path index, fault time s) of the faulty runs: a FSJF and an LJF at every joint each.
+    held_out : numpy.ndarray, shape (H, 5)
+        The design path, then the spec's ``held_out`` paths (columns as ``paths``): replayed
+        fault-free by the certificate (trained on only if a spec lists one in ``paths``).
+    window : float
+        A faulty run stops this long (s) after its fault (the patterns that follow a fault
+        closely, as the book's few patterns per faulty trajectory).
+    hidden, per_class : int
+        MLP hidden units, RBF centres per class.
+    delta : float
+        δ of the low-velocity flags ζ (rad/s).
+    d, seed : int
+        Consecutive samples of the fault criterion; seed of the training.
+    """
+
+    paths: np.ndarray
+    faults: np.ndarray
+    held_out: np.ndarray
+    window: float
     hidden: int
     per_class: int
     delta: float
     d: int
     seed: int
 
-    def runs(self, n: int) -> list[TrainingRun]:
-        """The fault-free runs, then a FSJF and an LJF run at every joint (on the first path)."""
-        free = [TrainingRun(end, self.duration) for end in self.ends]
-        faulty = [TrainingRun(self.ends[0], self.duration, ActuatorFault(j, mode, self.fault_time))
-                  for mode in ("free", "locked") for j in range(n)]
+    def _faulty_paths(self) -> np.ndarray:
+        return np.isin(np.arange(len(self.paths)), self.faults[:, 0].astype(int))
+
+    def mlp_runs(self) -> list[TrainingRun]:
+        """The MLPs' runs: the fault-free run of every path without a fault time."""
+        return [_path_run(row) for row in self.paths[~self._faulty_paths()]]
+
+    def rbf_runs(self, n: int) -> list[TrainingRun]:
+        """The RBF's runs (other paths than the MLPs', as the book's separate sets): the
+        fault-free run of every path with fault times, then a FSJF and an LJF run at every
+        joint for every (path, fault time) of :attr:`faults`, :attr:`window` long after it."""
+        free = [_path_run(row) for row in self.paths[self._faulty_paths()]]
+        faulty = [_path_run(self.paths[int(k)], ActuatorFault(j, mode, float(time)),
+                            float(time) + self.window)
+                  for k, time in self.faults for mode in ("free", "locked") for j in range(n)]
         return free + faulty
+
+    def held_out_runs(self) -> list[TrainingRun]:
+        """The fault-free held-out runs."""
+        return [_path_run(row) for row in self.held_out]
 
 
 @dataclass(frozen=True)
@@ -114,6 +162,7 @@ class FdiSolution:
     perceptrons: tuple
     residual_scale: np.ndarray
     rbf: NetworkFit
+    training_key: str
 
 
 # ---------------------------------------------------------------------- spec
@@ -132,30 +181,55 @@ def read_fdi_cooperative(spec: Spec) -> FdiProblem:
     states = det.integer("design_states", 5, min=1, max=200)
     det.finish()
     tr = root.section("training")
-    ends = tr.matrix("ends", (None, 3))
-    if len(ends) < 1 or len(ends) > 20:
-        raise tr.error(f"{len(ends)} training paths", "ends", "1 to 20 end poses [x, y, deg]")
-    ends = np.column_stack([ends[:, :2], np.deg2rad(ends[:, 2])])
-    duration = tr.number("duration", min=0.0, strict_min=True, max=10.0, unit="s")
-    fault_time = tr.number("fault_time", min=0.0, strict_min=True, unit="s")
-    if not fault_time < duration - design.dt:
-        raise tr.error(f"fault time {fault_time:g} s leaves no sample of a {duration:g} s run",
-                       "fault_time", "a time before the end of the run")
-    training = Training(ends, duration, fault_time, tr.integer("hidden", 10, min=1, max=200),
+    paths, faults = _read_paths(tr, "paths", design, with_faults=True)
+    faulty = len(np.unique(faults[:, 0]))
+    if faulty in (0, len(paths)):
+        raise tr.error(f"{faulty} of {len(paths)} paths list fault times", "paths",
+                       "fault_times on some paths (the RBF's) and not on others (the MLPs')")
+    own = np.array([[*design.end, design.duration, design.chain.load.mass]])
+    held_out = (np.vstack([own, _read_paths(tr, "held_out", design, with_faults=False)[0]])
+                if tr.has("held_out") else own)
+    window = tr.number("fault_window", 0.25, min=design.dt, max=10.0, unit="s")
+    training = Training(paths, faults, held_out, window, tr.integer("hidden", 10, min=1, max=200),
                         tr.integer("centres_per_class", 3, min=1, max=50),
                         tr.number("delta", 1e-2, min=0.0, strict_min=True, unit="rad/s"),
                         tr.integer("d", 3, min=1, max=1000), tr.integer("seed", 0, min=0))
     tr.finish()
-    for k, end in enumerate(ends):
-        try:
-            design.chain.configuration(end, design.elbows)
-        except ValueError as exc:
-            raise tr.error(f"{exc} (path {k + 1})", "ends", "load poses both arms reach") from None
     problem = FdiProblem(design, noise, alpha, beta, states, training,
                          reconfiguration=_read_reconfiguration(root, design))
     simulation = _read_simulation(root, problem)
     root.finish(also_allowed=[k for k in spec.data if k not in FDI_KEYS])
     return dataclasses.replace(problem, simulation=simulation)
+
+
+def _read_paths(tr, key: str, design: hybrid.HybridProblem, *, with_faults: bool):
+    """``training.<key>``: 1 to 50 mappings {end (m, m, deg), duration (s), load_mass (kg,
+    default the design's), and with ``with_faults`` fault_times (s, optional)}, as the
+    (R, 5) rows of :class:`Training` and the (F, 2) (path, time) faults."""
+    items = tr.sections(key, min_count=1)
+    if len(items) > 50:
+        raise tr.error(f"{len(items)} paths", key, "1 to 50 paths")
+    rows, faults = [], []
+    for k, path in enumerate(items):
+        pose = path.vector("end", 3, unit="m, m, deg")
+        end = np.array([pose[0], pose[1], np.deg2rad(pose[2])])
+        duration = path.number("duration", min=design.dt, max=10.0, unit="s")
+        mass = path.number("load_mass", design.chain.load.mass, min=0.0, strict_min=True,
+                           max=100.0, unit="kg")
+        if with_faults:
+            times = path.vector("fault_times", None, [], unit="s")
+            for time in times:
+                if not 0.0 < time < duration - design.dt:
+                    raise path.error(f"fault time {time:g} s is outside the {duration:g} s run",
+                                     "fault_times", "times in (0, duration − dt)")
+                faults.append((k, time))
+        path.finish()
+        try:
+            design.chain.configuration(end, design.elbows)
+        except ValueError as exc:
+            raise path.error(str(exc), "end", "a load pose both arms reach") from None
+        rows.append([*end, duration, mass])
+    return np.array(rows), np.array(faults, float).reshape(-1, 2)
 
 
 def _read_reconfiguration(root, design: hybrid.HybridProblem) -> Reconfiguration | None:
@@ -209,9 +283,7 @@ def _read_simulation(root, problem: FdiProblem) -> SimulationPlan | None:
         fault_time = sim.number("fault_time", duration / 2, min=0.0, strict_min=True, unit="s")
         faults = [("fsjf_A1", ActuatorFault(0, "free", fault_time))]
     sim.finish()
-    q0 = chain.configuration(design.start, design.elbows)
-    qf = chain.configuration(design.end, design.elbows)
-    reference = QuinticTrajectory(q0, qf, np.full(chain.n, design.duration))
+    reference = joint_reference(design)
     common = dict(indexes=(), noise_std=problem.noise_std, seed=problem.training.seed)
     cases = [("nominal", Scenario(reference, duration, design.dt, **common))]
     for name, fault in faults:
@@ -247,32 +319,88 @@ def _fit(fit, x: np.ndarray, y: np.ndarray, seed: int) -> NetworkFit:
     return NetworkFit(fit.network, fit.train_size, x[valid], y[valid], fit.validation_error)
 
 
-def solve_fdi_cooperative(problem: FdiProblem) -> FdiSolution:
-    """Thresholds, then the MLPs on the fault-free runs, then the RBF on all runs."""
+@dataclass(frozen=True)
+class TrainedNetworks:
+    """The MLP fits, the RBF input scale r_scale and the RBF fit of one training
+    configuration, and that configuration's key (:func:`training_key`)."""
+
+    perceptrons: tuple
+    residual_scale: np.ndarray
+    rbf: NetworkFit
+    key: str
+
+
+#: Trained networks of this process by :func:`training_key` (the last few configurations).
+_TRAINED: dict[str, TrainedNetworks] = {}
+_TRAINED_KEEP = 4
+
+
+def training_key(problem: FdiProblem) -> str:
+    """SHA-256 of everything the training reads: the chain (arms, bases, grasps, load,
+    Baumgarte gains), the hybrid law's actuation, gains, squeeze settings, period and path
+    start, the noise σ and the training settings but the criterion's d and the held-out paths.
+    Specs that differ only in their design path, thresholds, reconfiguration or simulation
+    share it (the reconfiguration specs of Sect. 8.6)."""
+    d, tr = problem.hybrid, problem.training
+    chain = d.chain
+    arrays = [chain.bases, chain.grasps, [chain.load.mass, chain.load.inertia, *chain.baumgarte],
+              d.elbows, d.passive, d.Kp, d.Kv, d.setpoint, d.Ki, d.free, [d.dt, problem.noise_std],
+              d.start, tr.paths, tr.faults, [tr.window, tr.hidden, tr.per_class, tr.delta, tr.seed]]
+    digest = hashlib.sha256(repr([arm.to_dict() for arm in chain.arms]).encode())
+    for a in arrays:
+        a = np.ascontiguousarray(a, dtype=float)
+        digest.update(repr(a.shape).encode() + a.tobytes())
+    return digest.hexdigest()
+
+
+def train_networks(problem: FdiProblem) -> TrainedNetworks:
+    """The MLPs on their paths' runs, then the RBF on its paths' fault-free and faulty runs
+    (r_scale the RMS residual of its fault-free ones, residuals of paths the MLPs never
+    saw), once per process and :func:`training_key` (a repeated configuration returns the
+    networks trained first: the same seeds would give the same weights)."""
+    key = training_key(problem)
+    if key not in _TRAINED:
+        if len(_TRAINED) >= _TRAINED_KEEP:
+            del _TRAINED[next(iter(_TRAINED))]
+        _TRAINED[key] = _train(problem, key)
+    return _TRAINED[key]
+
+
+def _train(problem: FdiProblem, key: str) -> TrainedNetworks:
+    """:func:`train_networks` without the cache."""
     from sklearn.exceptions import ConvergenceWarning
 
-    design, tr = problem.hybrid, problem.training
-    chain, sigma = design.chain, problem.noise_std
-    design_q, design_qd = _design_states(problem)
-    thresholds = design_thresholds(chain, list(zip(design_q, design_qd)), sigma, sigma,
-                                   problem.false_alarm, problem.missed_isolation)
-    runs = tr.runs(chain.n)
-    results = [simulate_run(design, r, chain) for r in runs]
-    fault_free = [res for r, res in zip(runs, results) if r.fault is None]
+    design, tr, sigma = problem.hybrid, problem.training, problem.noise_std
+    n = design.chain.n
+    mlp_runs, rbf_runs = tr.mlp_runs(), tr.rbf_runs(n)
     fits = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
-        for i, (x, y) in enumerate(perceptron_patterns(chain, fault_free)):
+        patterns = perceptron_patterns([r.chain(design.chain) for r in mlp_runs],
+                                       [simulate_run(design, r) for r in mlp_runs])
+        for i, (x, y) in enumerate(patterns):
             fits.append(_fit(fit_perceptron(x, y, tr.hidden, tr.seed + i), x, y, tr.seed + i))
     nets = [f.network for f in fits]
-    free_runs = [r for r in runs if r.fault is None]
-    x, _ = classifier_patterns(chain, nets, free_runs, fault_free, sigma, np.ones(chain.n),
-                               tr.delta, tr.seed)
-    scale = np.maximum(np.sqrt(np.mean(x[:, :chain.n] ** 2, axis=0)), 1e-12)
-    x, labels = classifier_patterns(chain, nets, runs, results, sigma, scale, tr.delta, tr.seed)
-    rbf = fit_rbf(x, labels, 2 * chain.n + 1, tr.per_class, tr.seed)
+    chains = [r.chain(design.chain) for r in rbf_runs]
+    results = [simulate_run(design, r) for r in rbf_runs]
+    free = [k for k, r in enumerate(rbf_runs) if r.fault is None]
+    x, _ = classifier_patterns([chains[k] for k in free], nets, [rbf_runs[k] for k in free],
+                               [results[k] for k in free], sigma, np.ones(n), tr.delta, tr.seed)
+    scale = np.maximum(np.sqrt(np.mean(x[:, :n] ** 2, axis=0)), 1e-12)
+    x, labels = classifier_patterns(chains, nets, rbf_runs, results, sigma, scale, tr.delta, tr.seed)
+    rbf = fit_rbf(x, labels, 2 * n + 1, tr.per_class, tr.seed)
+    return TrainedNetworks(tuple(fits), scale, _fit(rbf, x, labels, tr.seed), key)
+
+
+def solve_fdi_cooperative(problem: FdiProblem) -> FdiSolution:
+    """Thresholds at the design path's samples, then the networks (:func:`train_networks`)."""
+    design, sigma = problem.hybrid, problem.noise_std
+    design_q, design_qd = _design_states(problem)
+    thresholds = design_thresholds(design.chain, list(zip(design_q, design_qd)), sigma, sigma,
+                                   problem.false_alarm, problem.missed_isolation)
+    nets = train_networks(problem)
     return FdiSolution(hybrid.solve_cooperative_hybrid(design), thresholds, design_q, design_qd,
-                       tuple(fits), scale, _fit(rbf, x, labels, tr.seed))
+                       nets.perceptrons, nets.residual_scale, nets.rbf, nets.key)
 
 
 # ---------------------------------------------------------------------- certify
@@ -292,17 +420,33 @@ def runtime_law(problem: FdiProblem, solution: FdiSolution, design=None):
     return ReconfiguringLaw(law, problem.reconfiguration)
 
 
-def fault_free_replay(problem: FdiProblem, solution: FdiSolution):
-    """The runtime law on the first training path, noise σ, seed + 1000 (not a training draw)."""
-    design = dataclasses.replace(problem.hybrid, end=problem.training.ends[0],
-                                 duration=problem.training.duration)
-    chain = design.chain
-    reference = QuinticTrajectory(chain.configuration(design.start, design.elbows),
-                                  chain.configuration(design.end, design.elbows),
-                                  np.full(chain.n, design.duration))
-    scenario = Scenario(reference, design.duration, design.dt, indexes=(),
-                        noise_std=problem.noise_std, seed=problem.training.seed + 1000)
-    return run(runtime_law(problem, solution, design), chain, scenario)
+@dataclass(frozen=True)
+class HeldOutReplay:
+    """A held-out path's replays: the RMS prediction error of each MLP on its noise-free
+    run (rad/s, as the training's validation error), and the runtime law's logs on it with
+    noise σ."""
+
+    mlp_errors: np.ndarray
+    logs: dict
+
+
+def held_out_replays(problem: FdiProblem, solution: FdiSolution) -> list[HeldOutReplay]:
+    """Every held-out path (``training.held_out``): the hybrid law's noise-free run → the
+    MLPs' residuals (8.13) per arm; the runtime law with noise σ, seed + 1000 + k (no training
+    draw) → its logs."""
+    design, nets = problem.hybrid, [f.network for f in solution.perceptrons]
+    replays = []
+    for k, path in enumerate(problem.training.held_out_runs()):
+        chain = path.chain(design.chain)
+        result = simulate_run(design, path)
+        r = residuals(chain, nets, result.q, result.qd, result.tau_command)[1:]
+        errors = np.array([np.sqrt(np.mean(r[:, s] ** 2)) for s in chain.slices])
+        on_path = run_design(design, path)
+        scenario = Scenario(joint_reference(on_path), on_path.duration, on_path.dt, indexes=(),
+                            noise_std=problem.noise_std, seed=problem.training.seed + 1000 + k)
+        replays.append(HeldOutReplay(errors, run(runtime_law(problem, solution, on_path), chain,
+                                                 scenario).logs))
+    return replays
 
 
 #: Largest load position (m) and orientation (rad) error at the end of the reconfigured replay.
@@ -310,15 +454,13 @@ REPLAY_POSITION_TOL, REPLAY_ORIENTATION_TOL = 1e-3, np.deg2rad(1.0)
 
 
 def reconfigured_replay(problem: FdiProblem, solution: FdiSolution):
-    """The runtime law on the design path with joint A1 free-swinging at the training fault
-    time, noise σ, seed + 2000, run for the path plus twice the re-planned duration (and
+    """The runtime law on the design path with joint A1 free-swinging at the first training
+    fault time (at most half the path), noise σ, seed + 2000, run for the path plus twice the re-planned duration (and
     the hold)."""
     design, plan = problem.hybrid, problem.reconfiguration
     chain = design.chain
-    reference = QuinticTrajectory(chain.configuration(design.start, design.elbows),
-                                  chain.configuration(design.end, design.elbows),
-                                  np.full(chain.n, design.duration))
-    fault_time = min(problem.training.fault_time, 0.5 * design.duration)
+    reference = joint_reference(design)
+    fault_time = min(float(problem.training.faults[0, 1]), 0.5 * design.duration)
     length = design.duration + plan.hold + 2 * plan.duration
     steps = min(int(np.ceil(length / design.dt)), MAX_SIMULATION_STEPS)
     scenario = Scenario(reference, steps * design.dt, design.dt, indexes=(),
@@ -346,6 +488,31 @@ def _certify_reconfiguration(problem: FdiProblem, solution: FdiSolution, cert: C
         error[:2].max() < REPLAY_POSITION_TOL and error[2] < REPLAY_ORIENTATION_TOL)
 
 
+def _certify_held_out(problem: FdiProblem, solution: FdiSolution, cert: Certificate) -> None:
+    """The held-out replays (:func:`held_out_replays`): per arm the largest RMS prediction
+    error over the paths and its ratio to the training's validation error; no JPF, JVF or
+    neural alarm on any path (the count of paths with an alarm a figure); the residual
+    ratios to the detection thresholds and the share of samples classed normal."""
+    replays = held_out_replays(problem, solution)
+    th, normal = solution.thresholds, 2 * problem.hybrid.chain.n
+    for i, fit in enumerate(solution.perceptrons):
+        worst = max(float(r.mlp_errors[i]) for r in replays)
+        cert.figures[f"held_out_mlp{i + 1}_error"] = worst
+        cert.figures[f"held_out_mlp{i + 1}_error_ratio"] = worst / max(fit.validation_error, 1e-300)
+    alarms = {test: [bool(np.nanmax(r.logs[f"{test}_detected"]) > 0) for r in replays]
+              for test in ("jpf", "jvf")}
+    alarms["neural"] = [bool(np.nanmax(r.logs["fdi_fault"]) >= 0) for r in replays]
+    for test, raised in alarms.items():
+        cert.checks[f"held_out_no_{test}_alarm"] = not any(raised)
+    cert.figures["held_out_false_alarms"] = float(sum(map(any, zip(*alarms.values()))))
+    cert.figures["held_out_jpf_residual_ratio"] = max(
+        float(np.nanmax(r.logs["jpf_residual"])) for r in replays) / th.position_detect
+    cert.figures["held_out_jvf_residual_ratio"] = max(
+        float(np.nanmax(r.logs["jvf_residual"])) for r in replays) / th.velocity_detect
+    cert.figures["held_out_normal_class_share"] = min(
+        float(np.nanmean(r.logs["fdi_class"] == normal)) for r in replays)
+
+
 def certify_fdi_cooperative(problem: FdiProblem, solution: FdiSolution) -> Certificate:
     """The checks of the module docstring; figures are the recomputed rates and errors."""
     cert = hybrid.certify_cooperative_hybrid(problem.hybrid, solution.hybrid)
@@ -371,17 +538,7 @@ def certify_fdi_cooperative(problem: FdiProblem, solution: FdiSolution) -> Certi
     accuracy = float(np.mean(np.argmax(rbf.network(rbf.validation_x), axis=1) == rbf.validation_y))
     cert.figures["rbf_validation_error"] = 1.0 - accuracy
     cert.checks["rbf_validation_error_as_trained"] = abs(1.0 - accuracy - rbf.validation_error) < 1e-12
-    replay = fault_free_replay(problem, solution)
-    logs = replay.logs
-    for key in ("jpf_detected", "jvf_detected"):
-        cert.checks[f"fault_free_no_{key[:3]}_alarm"] = bool(np.nanmax(logs[key]) == 0.0)
-    cert.checks["fault_free_no_neural_alarm"] = bool(np.nanmax(logs["fdi_fault"]) < 0)
-    cert.figures["fault_free_jpf_residual_ratio"] = float(np.nanmax(logs["jpf_residual"])
-                                                          / solution.thresholds.position_detect)
-    cert.figures["fault_free_jvf_residual_ratio"] = float(np.nanmax(logs["jvf_residual"])
-                                                          / solution.thresholds.velocity_detect)
-    normal = 2 * chain.n
-    cert.figures["fault_free_normal_class_share"] = float(np.nanmean(logs["fdi_class"] == normal))
+    _certify_held_out(problem, solution, cert)
     if problem.reconfiguration is not None:
         _certify_reconfiguration(problem, solution, cert)
     return cert
@@ -396,11 +553,12 @@ def store_fdi_cooperative(problem: FdiProblem, solution: FdiSolution, root: Grou
     hybrid.store_cooperative_hybrid(problem.hybrid, solution.hybrid, root)
     tr = problem.training
     p = root.get("problem").group("fdi")
-    p.items["training_ends"] = np.asarray(tr.ends, float)
+    p.items.update(training_paths=np.asarray(tr.paths, float),
+                   training_faults=np.asarray(tr.faults, float),
+                   held_out_paths=np.asarray(tr.held_out, float))
     p.attrs.update(noise_std=float(problem.noise_std), false_alarm=float(problem.false_alarm),
                    missed_isolation=float(problem.missed_isolation), delta=float(tr.delta),
-                   d=int(tr.d), training_duration=float(tr.duration),
-                   fault_time=float(tr.fault_time), hidden=int(tr.hidden),
+                   d=int(tr.d), fault_window=float(tr.window), hidden=int(tr.hidden),
                    centres_per_class=int(tr.per_class), seed=int(tr.seed))
     plan = problem.reconfiguration
     if plan is not None:
@@ -413,6 +571,7 @@ def store_fdi_cooperative(problem: FdiProblem, solution: FdiSolution, root: Grou
                                         th.velocity_detect, th.velocity_isolate]),
                    design_q=solution.design_q, design_qd=solution.design_qd,
                    residual_scale=solution.residual_scale)
+    s.attrs["training_key"] = solution.training_key
     for i, fit in enumerate(solution.perceptrons):
         g = s.group(f"mlp{i + 1}")
         g.items.update({name: np.asarray(getattr(fit.network, name), float) for name in PERCEPTRON_FIELDS})
@@ -434,8 +593,9 @@ def load_fdi_cooperative(artifact: Artifact) -> tuple[FdiProblem, FdiSolution]:
     get = lambda path: layout.array(artifact, path)          # noqa: E731
     attr = lambda name: layout.attr(artifact, "problem/fdi", name)        # noqa: E731
     hybrid_problem, hybrid_solution = _load_hybrid(artifact, layout)
-    training = Training(get("problem/fdi/training_ends"), float(attr("training_duration")),
-                        float(attr("fault_time")), int(attr("hidden")),
+    training = Training(get("problem/fdi/training_paths"), get("problem/fdi/training_faults"),
+                        get("problem/fdi/held_out_paths"), float(attr("fault_window")),
+                        int(attr("hidden")),
                         int(attr("centres_per_class")), float(attr("delta")), int(attr("d")),
                         int(attr("seed")))
     design_q, design_qd = get("solution/fdi/design_q"), get("solution/fdi/design_qd")
@@ -462,7 +622,8 @@ def load_fdi_cooperative(artifact: Artifact) -> tuple[FdiProblem, FdiSolution]:
                      get(f"{g}/validation_labels"), float(layout.attr(artifact, g, "validation_error")))
     th = ThresholdDesign(*(float(v) for v in get("solution/fdi/thresholds")))
     return problem, FdiSolution(hybrid_solution, th, design_q, design_qd, tuple(fits),
-                                get("solution/fdi/residual_scale"), rbf)
+                                get("solution/fdi/residual_scale"), rbf,
+                                str(layout.attr(artifact, "solution/fdi", "training_key")))
 
 
 def _load_hybrid(artifact: Artifact, layout):

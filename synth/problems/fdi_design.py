@@ -2,9 +2,13 @@
 chain under the hybrid law, the MLP patterns of Eq. (8.11), the residuals (8.13) and the
 labelled RBF patterns.
 
-- MLP patterns: the fault-free runs' true (q, q̇, τ_command, h) at t against q̇(t+Δt) − q̇(t).
-- RBF patterns: one run per fault class (a free-swinging and a locked fault at every joint,
-  at ``fault_time``) and the fault-free runs, the measured readings with seeded Gaussian noise
+- Runs: a load path (end pose, duration) from the design's start, the load's mass (the
+  plant's and the controller's model, the inertia scaled with it: the same geometry), and an
+  optional actuator fault.
+- MLP patterns: the fault-free runs' true (q, q̇, τ_command, h) at t against q̇(t+Δt) − q̇(t),
+  h the end-effector forces of the run's own chain (what force sensors measure).
+- RBF patterns: the faulty runs (a free-swinging and a locked fault at every joint, at the
+  training fault times, each run stopped a window after its fault) and the fault-free runs, the measured readings with seeded Gaussian noise
   σ added; residuals r of the trained MLPs (8.13), the input [r / r_scale; ζ]; samples after
   the fault carry its class (0..n−1 FSJF, n..2n−1 LJF), all others class 2n (normal).
 """
@@ -18,7 +22,7 @@ import numpy as np
 
 from runtime.detectors import arm_inputs
 from runtime.events import ActuatorFault
-from runtime.robots.closed_chain import ClosedChain
+from runtime.robots.closed_chain import ClosedChain, RigidLoad
 from runtime.sim import Result, Scenario, run
 from runtime.trajectory import QuinticTrajectory
 
@@ -26,11 +30,27 @@ from runtime.trajectory import QuinticTrajectory
 @dataclass(frozen=True)
 class TrainingRun:
     """One simulated run: the load path's end pose (m, m, rad) from the design's start, the
-    duration (s), and the actuator fault (None: fault-free)."""
+    path's duration (s), the actuator fault (None: fault-free), the load's mass (kg; None:
+    the design's) and the simulated length (s; None: the path's duration)."""
 
     end: np.ndarray
     duration: float
     fault: ActuatorFault | None = None
+    load_mass: float | None = None
+    length: float | None = None
+
+    def chain(self, design_chain: ClosedChain) -> ClosedChain:
+        """The run's chain: the design's with :attr:`load_mass` (:func:`with_load_mass`)."""
+        return design_chain if self.load_mass is None else with_load_mass(design_chain, self.load_mass)
+
+
+def with_load_mass(chain: ClosedChain, mass: float) -> ClosedChain:
+    """``chain`` holding a load of ``mass`` kg of the same geometry (inertia scaled with the
+    mass); ``chain`` itself when the mass is its own."""
+    if mass == chain.load.mass:
+        return chain
+    load = RigidLoad(mass, chain.load.inertia * mass / chain.load.mass)
+    return ClosedChain(chain.arms, chain.bases, chain.grasps, load, chain.baumgarte)
 
 
 def fault_class(fault: ActuatorFault | None, n: int) -> int:
@@ -40,26 +60,38 @@ def fault_class(fault: ActuatorFault | None, n: int) -> int:
     return fault.joint + (n if fault.type == "locked" else 0)
 
 
-def simulate_run(hybrid, run_spec: TrainingRun, plant: ClosedChain) -> Result:
+def joint_reference(design) -> QuinticTrajectory:
+    """The joint-space quintic of a ``HybridProblem``'s load path: from the closed kinematics
+    at its start to those at its end in its duration (every joint)."""
+    chain = design.chain
+    return QuinticTrajectory(chain.configuration(design.start, design.elbows),
+                             chain.configuration(design.end, design.elbows),
+                             np.full(chain.n, design.duration))
+
+
+def run_design(hybrid, run_spec: TrainingRun):
+    """The ``HybridProblem`` ``hybrid`` on ``run_spec``'s path and chain."""
+    return dataclasses.replace(hybrid, chain=run_spec.chain(hybrid.chain),
+                               end=np.asarray(run_spec.end, float), duration=float(run_spec.duration))
+
+
+def simulate_run(hybrid, run_spec: TrainingRun) -> Result:
     """The hybrid design ``hybrid`` (a ``HybridProblem``) driven along ``run_spec``'s path on
-    ``plant`` (locks keep the closure, ``ClosedChain.constrained_dynamics``), control
-    period = step."""
-    design = dataclasses.replace(hybrid, end=np.asarray(run_spec.end, float),
-                                 duration=float(run_spec.duration))
-    chain = hybrid.chain
-    q0 = chain.configuration(design.start, design.elbows)
-    qf = chain.configuration(design.end, design.elbows)
-    reference = QuinticTrajectory(q0, qf, np.full(chain.n, design.duration))
+    its chain, the law's model the same chain (locks keep the closure,
+    ``ClosedChain.constrained_dynamics``), control period = step."""
+    design = run_design(hybrid, run_spec)
+    chain = design.chain
     faults = () if run_spec.fault is None else (run_spec.fault,)
-    scenario = Scenario(reference, design.duration, design.dt, indexes=(), faults=faults)
-    return run(design.law(), plant, scenario)
+    length = design.duration if run_spec.length is None else min(run_spec.length, design.duration)
+    scenario = Scenario(joint_reference(design), length, design.dt, indexes=(), faults=faults)
+    return run(design.law(), chain, scenario)
 
 
-def perceptron_patterns(chain: ClosedChain, results) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Per arm (x, y) of Eq. (8.11) from fault-free ``results``: x = [q_i, q̇_i, τ_i, h_i](t),
-    y = q̇_i(t+Δt) − q̇_i(t)."""
-    per_arm = [([], []) for _ in range(chain.m)]
-    for result in results:
+def perceptron_patterns(chains, results) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per arm (x, y) of Eq. (8.11) from fault-free ``results`` on their ``chains``:
+    x = [q_i, q̇_i, τ_i, h_i](t), y = q̇_i(t+Δt) − q̇_i(t)."""
+    per_arm = [([], []) for _ in range(chains[0].m)]
+    for chain, result in zip(chains, results):
         for k in range(len(result.t) - 1):
             q, qd, tau = result.q[k], result.qd[k], result.tau_command[k]
             wrenches = chain.constrained_motion(q, qd, tau).wrenches
@@ -89,11 +121,11 @@ def noisy(result: Result, sigma: float, seed: int) -> tuple[np.ndarray, np.ndarr
             result.qd + rng.normal(0.0, sigma, result.qd.shape))
 
 
-def classifier_patterns(chain: ClosedChain, perceptrons, runs, results, sigma: float,
+def classifier_patterns(chains, perceptrons, runs, results, sigma: float,
                         residual_scale: np.ndarray, delta: float, seed: int):
-    """The labelled RBF patterns [r / r_scale; ζ] of every run (module docstring)."""
+    """The labelled RBF patterns [r / r_scale; ζ] of every run on its chain (module docstring)."""
     x, labels = [], []
-    for number, (spec, result) in enumerate(zip(runs, results)):
+    for number, (chain, spec, result) in enumerate(zip(chains, runs, results)):
         q, qd = noisy(result, sigma, seed + number)
         r = residuals(chain, perceptrons, q, qd, result.tau_command)
         zeta = (np.abs(qd) < delta).astype(float)

@@ -26,8 +26,9 @@ SMALL = {
                 "squeeze": {"setpoint": [0.0, 0.1, 0.0], "Ki": [0.0, 10.0, 0.0], "free": []}},
     "path": {"start": [0.20, 0.35, 0.0], "end": [0.25, 0.40, 10.0], "duration": 0.4},
     "detection": {"noise_std": 1e-4, "false_alarm": 1e-4, "design_states": 2},
-    "training": {"ends": [[0.25, 0.40, 10.0]], "duration": 0.4, "fault_time": 0.2,
-                 "hidden": 8, "centres_per_class": 2, "d": 3, "seed": 0},
+    "training": {"paths": [{"end": [0.15, 0.40, -10.0], "duration": 0.4},       # the MLPs'
+                           {"end": [0.25, 0.40, 10.0], "duration": 0.4, "fault_times": [0.2]}],
+                 "hidden": 8, "centres_per_class": 2, "d": 8, "seed": 0},
 }
 
 
@@ -67,15 +68,17 @@ def test_runtime_law_evaluates_the_stored_networks(built):
 
 
 def test_bad_training_section_is_one_line_spec_error():
-    bad = {**SMALL, "training": {**SMALL["training"], "fault_time": 0.5}}
-    with pytest.raises(SpecError, match="fault_time"):
+    path = {**SMALL["training"]["paths"][1], "fault_times": [0.5]}
+    bad = {**SMALL, "training": {**SMALL["training"], "paths": [SMALL["training"]["paths"][0], path]}}
+    with pytest.raises(SpecError, match="fault_times"):
         KINDS["fdi_cooperative"].read_problem(parse_spec(dump(bad), "bad.yaml"))
 
 
 def test_small_campaign_floors(built):
-    """4 FSJF + 4 LJF runs (joints A1, B2 at 0.15 and 0.25 s) and 2 fault-free runs.
-    Measured (seed 0): 8/8 detected, 2/8 isolated, 0 false alarms, MTD 0.041 s; the floors
-    keep a margin of one or two runs."""
+    """4 FSJF + 4 LJF runs (joints A1, B2 at 0.15 and 0.25 s, not the training's 0.2 s) and 2
+    fault-free runs on the RBF's path, the MLPs trained on another.  Measured (seed 0, d = 8):
+    6/8 detected, 6/8 isolated, 0 false alarms, MTD 0.135 s; the floors keep a margin of one
+    or two runs."""
     path = str(built[3])
     jobs = campaign_jobs(path, joints=(0, 4), times=(0.15, 0.25), fault_free=2)
     outcomes = run_campaign(run_job, jobs, workers=1)
@@ -88,7 +91,7 @@ def test_small_campaign_floors(built):
     assert summary.false_alarms <= FALSE_ALARM_CEILING
 
 
-DETECTED_FLOOR, ISOLATED_FLOOR, FALSE_ALARM_CEILING = 0.75, 0.125, 1
+DETECTED_FLOOR, ISOLATED_FLOOR, FALSE_ALARM_CEILING = 0.625, 0.5, 1
 
 
 RECONFIGURED = {**SMALL, "reconfiguration": {"strategy": "brakes", "duration": 0.8, "hold": 0.05,
