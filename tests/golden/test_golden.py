@@ -63,7 +63,10 @@ The kinds of Chapters 5–8 and the MJLS kinds, measured the same way (every spe
   (a regression that doubles an error still fails), the rest FLOOR.  With a
   ``reconfiguration`` the FSJF replay's figures follow those networks: its declaration time
   rtol 0.5, its final load errors (measured ≤ 1e-5) absolutely at the certificate's own
-  limits (1e-3 m, 1 deg); the declared class is compared at FLOOR.
+  limits (1e-3 m, 1 deg); the declared class is compared at FLOOR.  The held-out replays'
+  MLP errors, their ratios and the normal-class share follow the same networks and get the
+  same rtol 0.5 (not measured under Haswell: set as the validation errors above); the
+  replays' JPF/JVF residual ratios do not depend on the networks (FLOOR).
 """
 
 from __future__ import annotations
@@ -109,7 +112,9 @@ PHASED_RESIDUALS = {"APA_u_residual_3_13": 1e-12, "APA_l_residual_3_13": 1e-12,
 MIXED_MARGINS = {"X_minus_S_inverse_min_eig": 1e-3, "bounded_real_max_eig": 1e-5}
 NETWORK_ERRORS = {k: 0.5 for k in ("mlp1_validation_error", "mlp2_validation_error",
                                    "mlp1_error_ratio", "mlp2_error_ratio",
-                                   "rbf_validation_error")}
+                                   "rbf_validation_error", "held_out_mlp1_error",
+                                   "held_out_mlp2_error", "held_out_mlp1_error_ratio",
+                                   "held_out_mlp2_error_ratio", "held_out_normal_class_share")}
 
 TOLERANCES = {
     "hinf": Tolerance(figures=FLOOR, indexes=FLOOR, response=FLOOR),
