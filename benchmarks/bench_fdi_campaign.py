@@ -46,19 +46,36 @@ def _subset(jobs: list, limit: int | None) -> list:
     return pick(faulty, limit - keep_free) + (pick(free, keep_free) if keep_free else [])
 
 
-def run_set(name: str, jobs: list, args) -> dict:
+def misisolations(runs, n: int, arm_joints: int = 3) -> dict:
+    """Of the detected runs not isolated: the shares declared with the right type (FSJF/LJF)
+    but another joint, of those on the right arm, and with the wrong type."""
+    wrong = [r for r in runs if r.detected and not r.isolated]
+    if not wrong:
+        return {"misisolated": 0}
+    kind = lambda c: c // n            # noqa: E731  0 FSJF, 1 LJF
+    joint = lambda c: c % n            # noqa: E731
+    same_type = [r for r in wrong if kind(r.declared) == kind(r.true_class)]
+    same_arm = [r for r in same_type
+                if joint(r.declared) // arm_joints == joint(r.true_class) // arm_joints]
+    return {"misisolated": len(wrong), "right_type_other_joint": len(same_type) / len(wrong),
+            "right_type_same_arm": len(same_arm) / len(wrong),
+            "wrong_type": 1.0 - len(same_type) / len(wrong)}
+
+
+def run_set(name: str, jobs: list, args, n: int) -> dict:
     """One set through the campaign runner: its summary, failures and times."""
     wall, cpu = time.perf_counter(), _cpu()
     outcomes = run_campaign(run_job, jobs, workers=args.workers, scheduler=args.scheduler)
     wall, cpu = time.perf_counter() - wall, _cpu() - cpu
     failed = [o for o in outcomes if not o.ok]
-    summary = summarize([o.value for o in outcomes if o.ok])
+    runs = [o.value for o in outcomes if o.ok]
+    summary, wrong = summarize(runs), misisolations(runs, n)
     row = {"set": name, "runs": len(jobs), "failed": len(failed), "wall_s": wall, "cpu_s": cpu,
-           **dataclasses.asdict(summary)}
+           **dataclasses.asdict(summary), **wrong}
     print(f"{name}: {len(jobs)} runs ({len(failed)} failed) in {wall:.1f} s wall, {cpu:.1f} s CPU; "
           f"detected {100 * summary.detected:.1f} %, isolated {100 * summary.isolated:.1f} %, "
           f"false alarms {summary.false_alarms} (fault-free runs {summary.fault_free}), "
-          f"MTD {summary.mean_time_to_detection:.3f} s", flush=True)
+          f"MTD {summary.mean_time_to_detection:.3f} s; not isolated {wrong}", flush=True)
     for o in failed[:3]:
         print(f"  failed: {o.label}: {o.error}: {o.message}")
     return row
@@ -87,7 +104,7 @@ def main() -> None:
         times = np.linspace(0.15 * design.duration, 0.75 * design.duration, args.times)
         plans = [("design path", campaign_jobs(args.artifact, joints, times,
                                                fault_free=args.fault_free))]
-    rows = [run_set(name, _subset(jobs, args.max_runs), args) for name, jobs in plans]
+    rows = [run_set(name, _subset(jobs, args.max_runs), args, design.chain.n) for name, jobs in plans]
     if args.json:
         with open(args.json, "w", encoding="utf-8") as out:
             json.dump(rows, out, indent=1)

@@ -6,8 +6,9 @@ description: >
   detected and isolated by the MLP/RBF networks, then the passive-joint law of Chapter 7
   (torque component of the squeeze left uncontrolled) on a cubic re-planned from the load's
   current velocity (Sect. 8.3).  Case jpf_A2 (Fig. 8.6): joint 2 of arm A reads 0.05 rad off
-  from t = 1 s; once isolated its reading is replaced by the estimate (8.6).  The networks
-  are trained as in ch8_fdi, on 2 s runs.
+  from t = 1 s; once isolated its reading is replaced by the estimate (8.6).  The training
+  is ch8_fdi's (ten paths of 0.6-2 s, two loads; trained once per process for the three
+  specs), the 2 s design path not among them.
 system:
   load: table_9_1
   gravity: 0.0

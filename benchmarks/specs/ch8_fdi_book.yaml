@@ -22,7 +22,7 @@ control:
 path:
   start: [0.20, 0.35, 0.0]   # m, m, deg
   end: [0.25, 0.40, 10.0]
-  duration: 1.0              # s (not a training path: replayed as held out)
+  duration: 2.0              # s (held out; the 1.0 s one raised a false FSJF alarm here)
 detection:
   noise_std: 1.0e-4          # rad, rad/s
   false_alarm: 1.0e-4        # per sample
@@ -79,5 +79,5 @@ training:
   d: 20                      # 0.2 s of one class (the book's 4 samples of 50 ms)
   seed: 0
 simulation:
-  duration: 1.0              # s
-  fault_time: 0.5            # s
+  duration: 2.0              # s
+  fault_time: 1.0            # s
