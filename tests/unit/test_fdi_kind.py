@@ -149,3 +149,24 @@ def test_reconfiguration_round_trips_through_the_artifact(built, tmp_path):
     np.testing.assert_array_equal(loaded.reconfiguration.fsjf_free, plan.fsjf_free)
     law = runtime.load(tmp_path / "r.h5")
     assert isinstance(law, ReconfiguringLaw) and law.plan.hold == 0.05
+
+
+def test_small_campaign_on_a_heavier_load(built):
+    """A set as Sect. 8.6.2's: the 0.45 kg load (18 × the design's) on the design's path, FSJF
+    and LJF of joints A1 and B2 at 0.4 and 0.6 of the path, one fault-free run; the law and
+    the detector's h use the heavier chain.  Measured (seed 0): 6/8 detected, 6/8 isolated,
+    0 false alarms, MTD 0.125 s; floors with a margin of one or two runs."""
+    from synth.problems.fdi_campaign import CampaignPath, CampaignSet
+
+    problem = built[0]
+    path = CampaignPath(tuple(problem.hybrid.end), problem.hybrid.duration, 0.45)
+    jobs = CampaignSet("heavy", (path,), (0.4, 0.6), 1).jobs(str(built[3]), (0, 4))
+    assert len(jobs) == 9 and all(j.path == path for j in jobs)
+    outcomes = run_campaign(run_job, jobs, workers=1)
+    assert all(o.ok for o in outcomes), [o.message for o in outcomes if not o.ok]
+    summary = summarize([o.value for o in outcomes])
+    print(summary)
+    assert summary.faulty == 8 and summary.fault_free == 1
+    assert summary.detected >= DETECTED_FLOOR
+    assert summary.isolated >= ISOLATED_FLOOR
+    assert summary.false_alarms <= FALSE_ALARM_CEILING
