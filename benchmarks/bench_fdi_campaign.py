@@ -97,9 +97,9 @@ def main() -> None:
     design = problem.hybrid
     joints = range(design.chain.n)
     if args.sets:
-        sets = [s for s in load_campaign_sets(args.sets, design)
-                if args.only is None or s.name in args.only]
-        plans = [(s.name, s.jobs(args.artifact, joints, seed=10000 * k)) for k, s in enumerate(sets)]
+        plans = [(s.name, s.jobs(args.artifact, joints, seed=10000 * k))   # seeds by file order
+                 for k, s in enumerate(load_campaign_sets(args.sets, design))
+                 if args.only is None or s.name in args.only]
     else:
         times = np.linspace(0.15 * design.duration, 0.75 * design.duration, args.times)
         plans = [("design path", campaign_jobs(args.artifact, joints, times,
