@@ -74,7 +74,8 @@ def run_set(name: str, jobs: list, args, n: int) -> dict:
            **dataclasses.asdict(summary), **wrong}
     print(f"{name}: {len(jobs)} runs ({len(failed)} failed) in {wall:.1f} s wall, {cpu:.1f} s CPU; "
           f"detected {100 * summary.detected:.1f} %, isolated {100 * summary.isolated:.1f} %, "
-          f"false alarms {summary.false_alarms} (fault-free runs {summary.fault_free}), "
+          f"false alarms {summary.false_alarms} ({summary.fault_free_alarms} of the "
+          f"{summary.fault_free} fault-free runs), "
           f"MTD {summary.mean_time_to_detection:.3f} s; not isolated {wrong}", flush=True)
     for o in failed[:3]:
         print(f"  failed: {o.label}: {o.error}: {o.message}")

@@ -68,8 +68,9 @@ class CampaignRun:
 
 @dataclass(frozen=True)
 class CampaignSummary:
-    """Rates over the faulty runs (detected, isolated), false alarms over all runs, and the
-    mean time to detection (s) of the detected ones."""
+    """Rates over the faulty runs (detected, isolated), false alarms over all runs (a fault
+    declared in a fault-free run or before the fault) and those of the fault-free runs alone
+    (Table 8.1's column), and the mean time to detection (s) of the detected ones."""
 
     faulty: int
     fault_free: int
@@ -77,6 +78,7 @@ class CampaignSummary:
     isolated: float
     false_alarms: int
     mean_time_to_detection: float
+    fault_free_alarms: int
 
 
 @lru_cache(maxsize=4)
@@ -117,7 +119,8 @@ def summarize(runs) -> CampaignSummary:
                            float(np.mean([r.detected for r in faulty])) if faulty else float("nan"),
                            float(np.mean([r.isolated for r in faulty])) if faulty else float("nan"),
                            sum(r.false_alarm for r in runs),
-                           float(np.mean(delays)) if delays else float("nan"))
+                           float(np.mean(delays)) if delays else float("nan"),
+                           sum(r.false_alarm for r in runs if r.true_class < 0))
 
 
 def campaign_jobs(artifact: str, joints, times, types=("free", "locked"), fault_free: int = 1,

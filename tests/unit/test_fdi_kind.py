@@ -86,6 +86,7 @@ def test_small_campaign_floors(built):
     summary = summarize([o.value for o in outcomes])
     print(summary)
     assert summary.faulty == 8 and summary.fault_free == 2
+    assert summary.fault_free_alarms <= summary.false_alarms
     assert summary.detected >= DETECTED_FLOOR
     assert summary.isolated >= ISOLATED_FLOOR
     assert summary.false_alarms <= FALSE_ALARM_CEILING
