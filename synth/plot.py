@@ -289,6 +289,36 @@ def plot_cooperative(artifact: Artifact, out_dir: Path) -> list[Path]:
     return written
 
 
+def capacity_figure(problem, solution, title: str):
+    """m_o* of every sample against time, one line per case, and the DLCC per case as bars
+    (Fig. 7.9); infinite capacities (no torque needed) are clipped to the top of the axis."""
+    fig, (ax_t, ax_b) = plt.subplots(1, 2, figsize=(12, 4.4), gridspec_kw={"width_ratios": [3, 2]})
+    finite = solution.capacity[np.isfinite(solution.capacity)]
+    top = 1.1 * finite.max() if finite.size else 1.0
+    for c, case in enumerate(problem.cases):
+        times = np.linspace(0.0, case.duration, problem.samples)
+        ax_t.plot(times / case.duration, np.minimum(solution.capacity[c], top),
+                  label=f"{case.name} ({case.duration:g} s)")
+    ax_t.set_xlabel("t / duration")
+    ax_t.set_ylabel("capacity $m_o^*$ (kg)")
+    ax_t.set_ylim(0.0, top)
+    ax_t.grid(True, alpha=0.3)
+    ax_t.legend(fontsize=7, ncol=2)
+    ax_t.set_title("per-sample capacity (7.44)–(7.47)", fontsize=10)
+    names = [f"{c.name}\n{c.duration:g} s" for c in problem.cases]
+    bars = ax_b.bar(range(len(names)), solution.dlcc, color="0.55")
+    for bar, value in zip(bars, solution.dlcc):
+        ax_b.annotate(f"{value:.2f}", (bar.get_x() + bar.get_width() / 2, bar.get_height()),
+                      ha="center", va="bottom", fontsize=8)
+    ax_b.set_xticks(range(len(names)), names, fontsize=7, rotation=45)
+    ax_b.set_ylabel("DLCC (kg)")
+    ax_b.set_title(f"DLCC per configuration, τ_max = {problem.torque_limit:g} N m", fontsize=10)
+    ax_b.grid(True, axis="y", alpha=0.3)
+    fig.suptitle(f"{title}: dynamic load-carrying capacity (Fig. 7.9)", fontsize=11)
+    fig.tight_layout()
+    return fig
+
+
 #: The book's figures of the load pose and squeeze forces of the Chapter 9 designs, by (kind,
 #: passive joints, arc of Sect. 9.8): the Sect. 9.8 quasi-LPV and game runs appear in
 #: Tables 9.5–9.6 only.
