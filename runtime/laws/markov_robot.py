@@ -218,7 +218,7 @@ def robot_markov_law(artifact: Artifact, kind: str) -> MarkovStateSelection | To
              a("setpoint"), layout.attr(artifact, g, "position_tolerance"),
              layout.attr(artifact, g, "speed_tolerance"))
     try:
-        if kind == "mjls_of":
+        if artifact.root.has("solution/Kd"):
             law = RobotMarkovOutputFeedback(*(layout.array(artifact, f"solution/Kd/{k}") for k in "ABC"),
                                             layout.attr(artifact, "solution/Kd", "dt"), *model)
         else:
