@@ -89,11 +89,36 @@ class AttrIs:
 
 
 @dataclass(frozen=True)
+class AnyStored:
+    """Holds when any of ``entries`` is stored: the condition of an optional part whose entries
+    have no group of their own, so that a deleted one is reported missing rather than the
+    others undeclared."""
+
+    entries: tuple[Entry, ...]
+
+    def holds(self, root: Group) -> bool:
+        return any(_stored(root, entry) for entry in self.entries)
+
+    @property
+    def text(self) -> str:
+        return "when any of them is stored"
+
+
+def _stored(root: Group, entry: Entry) -> bool:
+    if not root.has(entry.path):
+        return False
+    if entry.attr is None:
+        return True
+    node = root.get(entry.path)
+    return isinstance(node, Group) and entry.attr in node.attrs
+
+
+@dataclass(frozen=True)
 class Part:
     """Entries stored together: always (``when`` None) or when the condition holds."""
 
     entries: tuple[Entry, ...]
-    when: Present | AttrIs | None = None
+    when: Present | AttrIs | AnyStored | None = None
 
 
 def _value(root: Group, entry: Entry):

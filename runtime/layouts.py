@@ -8,7 +8,7 @@ neurons per network; P control phases and na active joints (underactuated kinds)
 
 from __future__ import annotations
 
-from runtime.layout import AttrIs, Entry, Layout, Part, Present
+from runtime.layout import AnyStored, AttrIs, Entry, Layout, Part, Present
 
 F, I, B, S = "float64", "int64", "bool", "str"
 
@@ -611,7 +611,7 @@ COOPERATIVE_REDUCED = (closed_chain_part(), Part((
 COOPERATIVE_ARC = (
     Entry("problem/arc_center", F, (2,), "m", "center of the arc of the load path (Sect. 9.8)"),
     Entry("problem", F, (), "m", "radius of the arc", attr="arc_radius", bound="> 0"))
-_ARC = Part(COOPERATIVE_ARC, Present("problem/arc_center"))
+_ARC = Part(COOPERATIVE_ARC, AnyStored(COOPERATIVE_ARC))
 
 
 def cooperative_game_parts() -> tuple[Part, ...]:
