@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm
 
+from synth.problems.markov import ContinuousMarkovModel
 from synth.scenario_spec import SimulationPlan, read_simulation
 from synth.spec import Section
 
@@ -426,22 +427,10 @@ def build_matrices(rm: RobotMarkov, designs: dict, dt: float):
     return A, B, Q, R
 
 
-@dataclass(frozen=True)
-class ContinuousMatrices:
-    """The data of the continuous MJLS (6.12) of every Markov state (stacks over N)."""
-
-    A: np.ndarray
-    B: np.ndarray
-    W: np.ndarray
-    C1: np.ndarray
-    D1: np.ndarray
-    C2: np.ndarray
-    D2: np.ndarray
-
-
-def continuous_matrices(rm: RobotMarkov, designs: dict, noise: float) -> ContinuousMatrices:
-    """The continuous model (6.12) of every Markov state for the output feedback of Sect. 6.5
-    (Sects. 6.6.3, 6.6.5), from Eq. (6.4) without the hold (6.5):
+def continuous_model(rm: RobotMarkov, designs: dict, noise: float,
+                     Lambda: np.ndarray) -> ContinuousMarkovModel:
+    """The continuous model (6.12) of every Markov state, with the rate matrix ``Lambda``, for
+    the output feedback of Sect. 6.5 (Sects. 6.6.3, 6.6.5), from Eq. (6.4) without the hold (6.5):
 
     - A_i, B_i: Ã, B̃ of (6.4) with the proportional-only pre-compensation (K_D of the phase,
       zero in the book), padded with zeros: the uncontrolled joints have ẋ = 0, the
@@ -472,7 +461,7 @@ def continuous_matrices(rm: RobotMarkov, designs: dict, noise: float) -> Continu
         D1[s, n:] = design.beta * np.eye(n)
     W = np.concatenate([B, np.zeros((N, 2 * n, n))], axis=2)
     D2 = np.tile(np.hstack([np.zeros((n, n)), noise * np.eye(n)]), (N, 1, 1))
-    return ContinuousMatrices(A, B, W, C1, D1, C2, D2)
+    return ContinuousMarkovModel(A, B, W, C1, D1, C2, D2, Lambda, rm.state_names(), robot=rm)
 
 
 def robot_simulation(root: Section, rm: RobotMarkov, dt: float) -> SimulationPlan | None:

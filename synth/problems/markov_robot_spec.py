@@ -12,7 +12,7 @@ from runtime.underactuated import SingularCoupling, checked_configuration
 from synth.problems.markov import ContinuousMarkovModel, MarkovModel
 from synth.problems.markov_robot import (EDGES, PADDINGS, DetectorDesign, PhaseDesign, Probabilities, RobotMarkov,
                                          blocks_of, build_matrices, complete_configurations,
-                                         continuous_matrices, linearization_points, padded_gains,
+                                         continuous_model, linearization_points, padded_gains,
                                          rate_matrix, state_layout, transition_matrix)
 from synth.robot_spec import read_robot
 from synth.spec import Section
@@ -109,7 +109,7 @@ def read_robot_continuous_model(section: Section) -> ContinuousMarkovModel:
       control phase;
     - ``sensor_noise`` (rad): the weight of the position noise in y.
 
-    The data of (6.12) are :func:`synth.problems.markov_robot.continuous_matrices`.
+    The data of (6.12) are :func:`synth.problems.markov_robot.continuous_model`.
     """
     form = _robot_form(section, padding=False, proportional=True)
     rm = form.rm
@@ -130,11 +130,9 @@ def read_robot_continuous_model(section: Section) -> ContinuousMarkovModel:
     Lam = rate_matrix(rm.configurations, rm.blocks, rm.points.shape[0], within, fault,
                       phase_change, sequence=form.sequence)
     try:
-        m = continuous_matrices(rm, form.designs, noise)
+        return continuous_model(rm, form.designs, noise, Lam)
     except SingularCoupling as exc:
         raise section.error(f"{exc}; move the joint ranges away from it", "joint_ranges") from None
-    return ContinuousMarkovModel(m.A, m.B, m.W, m.C1, m.D1, m.C2, m.D2, Lam, rm.state_names(),
-                                 robot=rm)
 
 
 def _detector(section: Section, n: int, dt: float) -> DetectorDesign:
