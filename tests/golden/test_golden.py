@@ -42,11 +42,11 @@ The kinds of Chapters 5–8 and the MJLS kinds, measured the same way (every spe
   interior point stops at a relative gap of 3e-5 on a flat stage-2 objective and the
   near-optimal controllers differ: γ, γ_opt move by 5e-9, gamma_achieved by 5.9e-4 (1e-2),
   sampled_ms_spectral_radius by 1.7e-5 (1e-3), brl_min_eig_P by 8.7e-2 and
-  ms_spectral_abscissa by 2.3e-2 (both 1), the LMI margins absolutely by 6.6e-6, 4.0e-7
+  ms_spectral_abscissa by 2.3e-2 (both 0.5), the LMI margins absolutely by 6.6e-6, 4.0e-7
   and 5.2e-6 (lmi_x, lmi_y, lmi_coupling: atol 1e-4, 1e-5, 1e-4); the simulation indexes by
-  2.7e-2 (L2; E_tau 1.8e-3, final error 8.9e-3): indexes 1 (the explicit mjls_of specs
-  simulate nothing).  So for this spec the golden test guards the checks and the levels,
-  not the simulated indexes (docs/results.md gives their spread);
+  2.7e-2 (L2; E_tau 1.8e-3, final error 8.9e-3): indexes 1e-1 (the explicit mjls_of specs
+  simulate nothing), loose enough for the kernels' spread and tight enough that a
+  regression changing L2 or E_tau by a tenth fails (docs/results.md gives the spread);
 * ``cooperative_game``, ``cooperative_lpv`` (Chap. 9, the four ch9_* specs): every figure and
   index bit-identical under ``OPENBLAS_CORETYPE=Haswell``; the tolerances are those of
   ``cooperative_hybrid`` and ``underactuated_lpv`` (same arithmetic: Riccati closed form,
@@ -125,7 +125,7 @@ PHASED_RESIDUALS = {"APA_u_residual_3_13": 1e-12, "APA_l_residual_3_13": 1e-12,
 #: ch6_apa_mixed's LMI margins at rounding level of |X| = 1.7e4 (see the module docstring).
 MIXED_MARGINS = {"X_minus_S_inverse_min_eig": 1e-3, "bounded_real_max_eig": 1e-5}
 #: ch6_apa_of (robot-form mjls_of, see the module docstring): relative and absolute movements.
-OF_ROBOT_FIGURES = {"gamma_achieved": 1e-2, "brl_min_eig_P": 1.0, "ms_spectral_abscissa": 1.0,
+OF_ROBOT_FIGURES = {"gamma_achieved": 1e-2, "brl_min_eig_P": 0.5, "ms_spectral_abscissa": 0.5,
                     "sampled_ms_spectral_radius": 1e-3}
 OF_ROBOT_MARGINS = {"lmi_x_max_eig": 1e-4, "lmi_y_max_eig": 1e-5, "lmi_coupling_max_eig": 1e-4}
 NETWORK_ERRORS = {k: 0.5 for k in ("mlp1_validation_error", "mlp2_validation_error",
@@ -152,7 +152,7 @@ TOLERANCES = {
     "mjls_hinf": Tolerance(figures=FLOOR, indexes=FLOOR, absolute=MJLS_RESIDUALS),
     "mjls_mixed": Tolerance(figures=1e-3, indexes=1e-1, relative=LPV_GAMMAS,
                             absolute={**residuals("gain_mismatch"), **MIXED_MARGINS}),
-    "mjls_of": Tolerance(figures=1e-3, indexes=1.0,
+    "mjls_of": Tolerance(figures=1e-3, indexes=1e-1,
                          relative={**LPV_GAMMAS, "brl_stabilized_abscissa": 1e-1,
                                    **OF_ROBOT_FIGURES},
                          absolute={**residuals("brl_riccati_residual", "controller_mismatch"),
