@@ -171,6 +171,7 @@ def _build_result(outcome) -> tuple[int, str]:
 def _build_one(job: BuildJob) -> tuple[int, str]:
     """Build one spec and return (exit code, report text); never raises for bad input."""
     from synth.build import build
+    from synth.show import case_line
 
     spec = job.spec
     try:
@@ -190,16 +191,6 @@ def _build_one(job: BuildJob) -> tuple[int, str]:
     for case, idx in report.indexes.items():
         lines.append("  " + case_line(case, idx))
     return (EXIT_OK if report.passed else EXIT_NO_SOLUTION), "\n".join(lines)
-
-
-def case_line(case: str, idx: dict) -> str:
-    """A simulated case's indexes: L2[x~] and E[tau] first for a robot, those of
-    ``synth.explicit_runs.index_line`` for an explicit plant."""
-    if "L2" not in idx:
-        from synth.explicit_runs import index_line
-        return index_line(case, idx)
-    extra = "".join(f"   {k} = {v:.4g}" for k, v in sorted(idx.items()) if k not in ("L2", "E_tau", "t_r"))
-    return f"{case:<22} L2[x~] = {idx['L2']:.4f}   E[tau] = {idx['E_tau']:.4f} N m s{extra}"
 
 
 def _verify(args) -> int:

@@ -85,6 +85,19 @@ def stored_cases(artifact: Artifact):
     return plant, cases
 
 
+def case_line(case: str, idx: dict) -> str:
+    """A simulated case's indexes on one line: those of an explicit plant
+    (``synth.explicit_runs.index_line``), else L2[x~] and E[tau] first where the run has them
+    (a closed chain's runtime run has E[tau] only: its load-space indexes are the kind's, in
+    the certificate), then the others by name."""
+    if any(k in idx for k in INDEX_KEYS):
+        return index_line(case, idx)
+    parts = [f"L2[x~] = {idx['L2']:.4f}"] if "L2" in idx else []
+    parts += [f"E[tau] = {idx['E_tau']:.4f} N m s"] if "E_tau" in idx else []
+    parts += [f"{k} = {v:.4g}" for k, v in sorted(idx.items()) if k not in ("L2", "E_tau", "t_r")]
+    return f"{case:<22} " + "   ".join(parts)
+
+
 def simulate_artifact(path: str, plot_file: str | None = None) -> int:
     """Load the controller with the runtime and re-run every stored case; print the indexes."""
     artifact = runtime.read_artifact(path)
@@ -94,7 +107,7 @@ def simulate_artifact(path: str, plot_file: str | None = None) -> int:
     for name, scenario in cases:
         results[name] = run(controller, plant, scenario)
         idx = results[name].indexes
-        print(f"{name:<22} L2[x~] = {idx['L2']:.4f}   E[tau] = {idx['E_tau']:.4f} N m s   (t_r = {idx['t_r']:g} s)")
+        print(case_line(name, idx) + (f"   (t_r = {idx['t_r']:g} s)" if "t_r" in idx else ""))
     if plot_file:
         from synth.plot import plot_runs
         plot_runs(results, plot_file, title=str(artifact.attrs["name"]))
