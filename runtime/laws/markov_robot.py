@@ -94,6 +94,8 @@ class MarkovStateSelection(GuardedLaw):
         if len(state_block) != N or np.any(self.state_of < 0):
             raise ValueError(f"the gains have {N} Markov states, the model {len(state_block)}; "
                              "every block needs a state at every point")
+        n = self.setpoint.size
+        self.inputs = (("q", n), ("qd", n), ("q_ref", n), ("qd_ref", n))
 
     def entered(self, current: int, configuration: str) -> int:
         """The block a change to ``configuration`` leads to from block ``current``."""
@@ -115,6 +117,10 @@ class MarkovStateSelection(GuardedLaw):
             b += 1
         point = int(np.argmin(np.sum((self.points - m.q) ** 2, axis=1)))
         return b, point, int(self.state_of[b, point])
+
+    def error(self, b: int, m: Measurement) -> np.ndarray:
+        """x = [q − q^d; q̇ − q̇^d] over block ``b``'s controlled joints (zero elsewhere)."""
+        return np.concatenate([m.q - m.q_ref, m.qd - m.qd_ref]) * self.mask[b]
 
     def markov_status(self, b: int, point: int, s: int) -> dict:
         """The status the law reports: the Markov state (1-based), block and point."""
@@ -140,7 +146,6 @@ class RobotMarkovLaw(MarkovStateSelection):
         n = self.setpoint.size
         if self.F.shape != (len(state_block), n, 2 * n):
             raise ValueError(f"F has shape {self.F.shape}, expected ({len(state_block)}, {n}, {2 * n})")
-        self.inputs = (("q", n), ("qd", n), ("q_ref", n), ("qd_ref", n))
         self.reset()
 
     def initial_state(self):
@@ -151,7 +156,7 @@ class RobotMarkovLaw(MarkovStateSelection):
 
     def advance(self, t: float, m: Measurement) -> Advance:
         b, point, s = self.select(self.block, m)
-        x = np.concatenate([m.q - m.q_ref, m.qd - m.qd_ref]) * self.mask[b]
+        x = self.error(b, m)
         n = m.q.size
         tau = (self.K_P[b] @ x[:n] + self.K_D[b] @ x[n:] + self.F[s] @ x) * self.actuated[b]
         return Advance(tau, np.array([float(b)]), self.markov_status(b, point, s))
@@ -182,7 +187,6 @@ class RobotMarkovOutputFeedback(MarkovStateSelection):
         if self.A.shape != (N, nv, nv) or self.B.shape != (N, nv, n) or self.C.shape != (N, n, nv):
             raise ValueError(f"controller matrices have shapes {self.A.shape}, {self.B.shape}, "
                              f"{self.C.shape}; expected ({N}, nv, nv), ({N}, nv, {n}), ({N}, {n}, nv)")
-        self.inputs = (("q", n), ("qd", n), ("q_ref", n), ("qd_ref", n))
         self.reset()
 
     def initial_state(self):
@@ -195,7 +199,7 @@ class RobotMarkovOutputFeedback(MarkovStateSelection):
     def advance(self, t: float, m: Measurement) -> Advance:
         b, point, s = self.select(self.block, m)
         n = m.q.size
-        x = np.concatenate([m.q - m.q_ref, m.qd - m.qd_ref]) * self.mask[b]
+        x = self.error(b, m)
         y = x[:n]
         tau = (self.K_P[b] @ y + self.K_D[b] @ x[n:] + self.C[s] @ self.v) * self.actuated[b]
         v_next = self.A[s] @ self.v + self.B[s] @ y
