@@ -25,6 +25,7 @@ import numpy as np
 
 from runtime.artifact import Artifact, normalize
 from runtime.errors import ArtifactError
+from runtime.facts import RADIUS_ATOL, loop_radius, zoh
 from runtime.laws.base import Command, Measurement
 from runtime.laws.game import refused_values
 from runtime.laws.limits import stored_torque_limit
@@ -118,7 +119,6 @@ def check_nominal_loop(artifact: Artifact, layout) -> None:
     """The fact ``runtime.facts`` checks of an ``hinf`` artifact, for the nominal stage: the
     sampled error plant (2.7)-(2.9) closed with ``/solution/nominal/Kd`` is stable and its
     spectral radius is the certificate's ``nominal_sampled_spectral_radius``."""
-    from runtime.facts import RADIUS_ATOL, loop_radius, zoh      # runtime.facts imports the laws
     p, s = "problem/nominal", "solution/nominal/Kd"
     Kp, Kd = layout.array(artifact, f"{p}/Kp"), layout.array(artifact, f"{p}/Kd")
     n = Kp.shape[0]
