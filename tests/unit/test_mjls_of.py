@@ -59,14 +59,15 @@ def test_generator_matrix_is_the_kronecker_sum_and_its_abscissa_is_analytic():
     assert abs(got.value - want) <= 1e-12
 
 
-def test_arpack_abscissa_equals_dense(monkeypatch):
+def test_bracketed_abscissa_encloses_the_dense_one(monkeypatch):
     rng = np.random.default_rng(4)
     A, _, _, Lam = random_loop(rng, 6, 4)
     dense = ct.ms_spectral_abscissa(A, Lam)
     monkeypatch.setattr(ct, "DENSE_LIMIT", 0)
-    sparse = ct.ms_spectral_abscissa(A, Lam)
-    assert dense.method == "dense" and sparse.method == "arpack"
-    assert abs(dense.value - sparse.value) <= 1e-8 * abs(dense.value)
+    bracket = ct.ms_spectral_abscissa(A, Lam)
+    assert dense.method == "dense" and bracket.method == "bracket"
+    assert bracket.lower - 1e-12 <= dense.value <= bracket.value + 1e-12
+    assert abs(dense.value - bracket.value) <= 1e-6 * abs(dense.value)
 
 
 def test_one_mode_norm_equals_the_hamiltonian_method():
