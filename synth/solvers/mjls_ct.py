@@ -45,6 +45,14 @@ NEWTON_TOL = 1e-12
 #: steps jitter at 1e-11 relative and never meet NEWTON_TOL, and every γ above the norm ran
 #: the NEWTON_MAX steps (``docs/results.md``).
 NEWTON_RESIDUAL = 1e-11
+#: ... and at a relative residual below this one that no longer halves per step (the
+#: rounding floor of an ill-conditioned step, e.g. warm-started next to γ*).
+NEWTON_FLOOR = 1e-9
+#: Steps without halving the best residual after which Newton's method gives up (near or
+#: below the norm the iterates wander with residuals around 1e-2 for all NEWTON_MAX steps).
+NEWTON_STALL = 10
+#: Newton steps a warm-started run of :func:`hinf_norm` gets before it is re-run from 0.
+WARM_MAX = 12
 
 
 def _t(M: np.ndarray) -> np.ndarray:
@@ -131,15 +139,16 @@ def riccati_residual(A, B, C, Lam, gamma: float, P) -> np.ndarray:
 
 
 def bounded_real_riccati(A, B, C, Lam, gamma: float, P0: np.ndarray | None = None,
-                         abscissa: bool = True) -> BoundedReal:
+                         abscissa: bool = True, max_iterations: int = NEWTON_MAX) -> BoundedReal:
     """Newton's method for the coupled bounded-real Riccati equations at γ, from ``P0``
     (default P = 0).
 
     Step k solves the coupled Lyapunov equation of A_k = A + γ⁻²BBᵀP_k:
     𝓛_k(P_{k+1}) = γ⁻²P_kBBᵀP_k − CᵀC.  From P = 0 and a mean-square-stable A the iterates
     increase monotonically to the stabilizing solution when ‖z‖₂/‖w‖₂ < γ; otherwise a step
-    loses positive semidefiniteness or the iteration does not settle within ``NEWTON_MAX``.
-    From another ``P0`` (a warm start) monotonicity is not guaranteed, but ``holds`` checks
+    loses positive semidefiniteness or the iteration does not settle (``NEWTON_STALL``,
+    ``max_iterations``).  Stopping rules: a step below ``NEWTON_TOL``, a residual below
+    ``NEWTON_RESIDUAL``, or below ``NEWTON_FLOOR`` without halving.  From another ``P0`` (a warm start) monotonicity is not guaranteed, but ``holds`` checks
     the result itself, so a success is as rigorous as from 0 (the stabilizing solution is
     unique); only a failure is not conclusive.  ``abscissa``: store the stabilized loop's
     spectral abscissa (else only a certified upper bound of it, enough for ``holds``).
@@ -149,8 +158,8 @@ def bounded_real_riccati(A, B, C, Lam, gamma: float, P0: np.ndarray | None = Non
     BB = B @ _t(B) / gamma ** 2
     scale = max(1.0, float(np.max(np.abs(CC))))
     P = np.zeros((N, n, n)) if P0 is None else P0
-    k = 0
-    for k in range(1, NEWTON_MAX + 1):
+    k, last, best, best_at = 0, np.inf, np.inf, 0
+    for k in range(1, max_iterations + 1):
         try:
             P_next = coupled_lyapunov(A + BB @ P, Lam, CC - P @ BB @ P)
         except np.linalg.LinAlgError:
@@ -162,10 +171,14 @@ def bounded_real_riccati(A, B, C, Lam, gamma: float, P0: np.ndarray | None = Non
         if np.min(np.linalg.eigvalsh(P)) < -1e-9 * max(1.0, float(np.max(np.abs(P)))):
             break
         size = max(scale, float(np.max(np.abs(P))))
-        if step <= NEWTON_TOL * size:
-            break
-        if float(np.max(np.abs(riccati_residual(A, B, C, Lam, gamma, P)))) <= NEWTON_RESIDUAL * size:
-            break                               # at the rounding floor: the steps only jitter
+        rel = float(np.max(np.abs(riccati_residual(A, B, C, Lam, gamma, P)))) / size
+        if step <= NEWTON_TOL * size or rel <= NEWTON_RESIDUAL or NEWTON_FLOOR >= rel > 0.5 * last:
+            break                               # converged, or at the rounding floor
+        if rel < 0.5 * best:
+            best, best_at = rel, k
+        elif k - best_at >= NEWTON_STALL:
+            break                               # no progress: no stabilizing solution near
+        last = rel
     res = riccati_residual(A, B, C, Lam, gamma, P)
     residual = float(np.max(np.abs(res))) / max(scale, float(np.max(np.abs(P))))
     min_eig = float(np.min(np.linalg.eigvalsh(P)))
@@ -216,7 +229,8 @@ def hinf_norm(A, B, C, Lam, gamma_max: float, rtol: float = 1e-6) -> float:
     lo = lo if lo < hi else 0.0
     while hi - lo > rtol * hi:
         mid = np.sqrt(lo * hi) if lo > 0 else 0.5 * hi
-        test = bounded_real_riccati(A, B, C, Lam, mid, P0=P_hi, abscissa=False)
+        test = bounded_real_riccati(A, B, C, Lam, mid, P0=P_hi, abscissa=False,
+                                    max_iterations=WARM_MAX)
         if not test.holds:
             test = bounded_real_riccati(A, B, C, Lam, mid, abscissa=False)
         if test.holds:
