@@ -38,7 +38,7 @@ RESTART, REFINE = 60, 6
 #: Relative preconditioned residual at which one GMRES run stops (refinement does the rest).
 GMRES_RTOL = 1e-10
 #: Power-iteration steps of :func:`abscissa_bracket` and its relative bracket width.
-BRACKET_STEPS, BRACKET_RTOL = 60, 1e-9
+BRACKET_STEPS, BRACKET_RTOL = 60, 1e-6
 
 
 def _t(M: np.ndarray) -> np.ndarray:
