@@ -32,9 +32,9 @@ from synth.solvers import mjls_ct_structured as st
 #: Largest N·n² for which the spectral abscissa comes from all eigenvalues (else a bracket).
 DENSE_LIMIT = 1500
 #: Largest N·n² for which a coupled Lyapunov equation is solved densely: above it the
-#: structured solve is faster (measured crossover about 600 on random loops, 400 on the
-#: weakly coupled robot loops, ``docs/performance.md``).
-DENSE_SOLVE_LIMIT = 600
+#: structured solve is faster (crossover measured at 300–400 by ``benchmarks/bench_mjls_ct.py``,
+#: ``docs/performance.md``).
+DENSE_SOLVE_LIMIT = 400
 #: Newton iterations of :func:`bounded_real_riccati` before it gives up.
 NEWTON_MAX = 60
 #: An iterate this much larger than CᵀC has diverged (γ below the norm).
