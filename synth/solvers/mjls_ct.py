@@ -99,12 +99,10 @@ def ms_spectral_abscissa(A: np.ndarray, Lam: np.ndarray) -> SpectralAbscissa:
 
 
 def ms_stable(A: np.ndarray, Lam: np.ndarray) -> bool:
-    """The verdict alone: 𝓛(Y) = −I has a solution Y ≻ 0 with 𝓛(Y) ≺ 0 (checked with 𝓛),
-    Lyapunov's theorem for the resolvent-positive 𝓛; dense eigenvalues while cheaper."""
-    N, n = A.shape[0], A.shape[1]
-    if N * n * n <= DENSE_SOLVE_LIMIT:
-        return ms_spectral_abscissa(A, Lam).value < 0
-    return bool(st.abscissa_bracket(A, Lam, first_only=True).upper < 0)
+    """The verdict alone: on large loops 𝓛(Y) = −I has a solution Y ≻ 0 with 𝓛(Y) ≺ 0
+    (checked with 𝓛), Lyapunov's theorem for the resolvent-positive 𝓛; dense eigenvalues
+    while cheaper."""
+    return bool(_abscissa_bound(A, Lam, value=False) < 0)
 
 
 def coupled_lyapunov(A: np.ndarray, Lam: np.ndarray, Q: np.ndarray) -> np.ndarray:

@@ -5,21 +5,24 @@ The generator 𝓛_i(P) = A_iᵀP_i + P_iA_i + Σ_j λ_ij P_j splits as 𝓛 = �
     𝓣_i(P) = Â_iᵀP_i + P_iÂ_i,   Â_i = A_i + (λ_ii/2) I,   𝓟_i(P) = Σ_{j≠i} λ_ij P_j,
 
 N uncoupled Lyapunov operators and a positive coupling (λ_ij ≥ 0 off the diagonal).  𝓛 is
-resolvent positive, and for such a regular splitting 𝓛 is Hurwitz (the loop is mean-square
-stable) iff every Â_i is Hurwitz and ρ(𝓣⁻¹𝓟) < 1 (Damm & Hinrichsen, Linear Algebra Appl.
-323, 2000; the parallel block-Jacobi iteration of Borno & Gajic, Comput. Math. Appl. 30, 1995,
-converges under exactly this condition).  So:
+resolvent positive and this is a regular splitting of it, so 𝓛 is Hurwitz (the loop is
+mean-square stable) iff every Â_i is Hurwitz and ρ(𝓣⁻¹𝓟) < 1 (T. Damm, *Rational Matrix
+Equations in Stochastic Control*, LNCIS 297, Springer 2004, Sect. 3.2); that is exactly the
+condition under which the parallel block-Jacobi iteration P_i ← 𝓣_i⁻¹(−Q_i − 𝓟_i(P)) for
+coupled Lyapunov equations (Borno & Gajic, 1995) converges.  It is checked in
+``tests/unit/test_mjls_ct.py`` against the dense matrices.  So:
 
 - :func:`solve_coupled` solves 𝓛(P) = −Q by GMRES on 𝓣⁻¹𝓛 = I + 𝓣⁻¹𝓟 (the block-Jacobi
   sweep as preconditioner), each 𝓣_i⁻¹ a triangular Sylvester solve (LAPACK trsyl) in the
   real Schur basis of Â_i, the N Schur forms computed once per operator; for a mean-square
   stable loop the preconditioned spectrum lies in the disc |z − 1| < 1.  The true residual
-  is checked afterwards and refined; O(N n³) per sweep instead of O(N³n⁶) dense.
+  is checked afterwards and refined; O(N n³ + N² n²) per sweep instead of O(N³n⁶) dense.
 - :func:`abscissa_bracket` encloses the spectral abscissa α(𝓛) by Collatz–Wielandt bounds:
   for Y ≻ 0, 𝓛(Y) ⪯ νY ⇒ α ≤ ν and 𝓛(Y) ⪰ μY ⇒ α ≥ μ (ν, μ the extreme eigenvalues of
   Y_i^{-1/2} 𝓛_i(Y) Y_i^{-1/2} over the modes), evaluated with 𝓛 itself so that the solve's
-  accuracy does not enter them; Y comes from shift-invert power iteration on −(𝓛 − s)⁻¹, a
-  positive operator for s > α whose Perron eigenvector is that of α.  At s = 0 the first
+  accuracy does not enter them (only the rounding of 𝓛(Y) does); Y comes from shift-invert
+  power iteration on −(𝓛 − s)⁻¹, a positive operator for s > α whose Perron eigenvector is
+  that of α.  At s = 0 the first
   step is the Lyapunov certificate: Y ≻ 0 with 𝓛(Y) ≺ 0 proves mean-square stability.
 """
 
