@@ -42,6 +42,10 @@ RESTART, REFINE = 60, 6
 GMRES_RTOL = 1e-10
 #: Power-iteration steps of :func:`abscissa_bracket` and its relative bracket width.
 BRACKET_STEPS, BRACKET_RTOL = 60, 1e-6
+#: Steps without a 10 % narrower bracket after which it stops: where the Perron eigenvector
+#: is nearly singular (condition 2e9 on the N = 24 robot loop) the bounds jitter at the
+#: rounding floor of Y^{-1/2} 𝓛(Y) Y^{-1/2}, 1e-5 relative there.
+BRACKET_STALL = 5
 
 
 def _t(M: np.ndarray) -> np.ndarray:
@@ -169,11 +173,13 @@ def abscissa_bracket(A: np.ndarray, Lam: np.ndarray, rtol: float = BRACKET_RTOL,
                      steps: int = BRACKET_STEPS, first_only: bool = False) -> Bracket:
     """Enclose α(𝓛) (module docstring).  The first shift is s = 0 (the Lyapunov certificate);
     if that fails, s above the bound α ≤ maxᵢ λ_max(A_i + A_iᵀ) (from 𝓛(I) = A + Aᵀ); then
-    s = ν + 0.1 (ν − μ), always above the best upper bound ν.  ``first_only``: stop after the
-    first successful step (the verdict α < 0 or not, without the value)."""
+    s = ν + 0.1 (ν − μ), always above the best upper bound ν; until the bracket is ``rtol``
+    wide or stops narrowing (``BRACKET_STALL``).  ``first_only``: stop after the first
+    successful step (the verdict α < 0 or not, without the value)."""
     N, n = A.shape[0], A.shape[1]
     eye = np.broadcast_to(np.eye(n), (N, n, n)).copy()
     lo, up, s, X, k = -np.inf, np.inf, 0.0, eye, 0
+    width, narrowed_at = np.inf, 0
     for k in range(1, steps + 1):
         try:
             Y = solve_coupled(A - 0.5 * s * np.eye(n), Lam, X)
@@ -188,6 +194,10 @@ def abscissa_bracket(A: np.ndarray, Lam: np.ndarray, rtol: float = BRACKET_RTOL,
             continue
         lo, up = max(lo, cw[0]), min(up, cw[1])
         if first_only or up - lo <= rtol * max(abs(up), abs(lo)):
+            break
+        if up - lo < 0.9 * width:
+            width, narrowed_at = up - lo, k
+        elif k - narrowed_at >= BRACKET_STALL:
             break
         X = Y / np.max(np.linalg.eigvalsh(Y))
         s = min(s, up + 0.1 * (up - lo))
