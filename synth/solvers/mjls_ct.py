@@ -146,9 +146,10 @@ def bounded_real_riccati(A, B, C, Lam, gamma: float, P0: np.ndarray | None = Non
     increase monotonically to the stabilizing solution when ‖z‖₂/‖w‖₂ < γ; otherwise a step
     loses positive semidefiniteness or the iteration does not settle (``NEWTON_STALL``,
     ``max_iterations``).  Stopping rules: a step below ``NEWTON_TOL``, a residual below
-    ``NEWTON_RESIDUAL``, or below ``NEWTON_FLOOR`` without halving.  From another ``P0`` (a warm start) monotonicity is not guaranteed, but ``holds`` checks
-    the result itself, so a success is as rigorous as from 0 (the stabilizing solution is
-    unique); only a failure is not conclusive.  ``abscissa``: store the stabilized loop's
+    ``NEWTON_RESIDUAL``, or below ``NEWTON_FLOOR`` without halving.  From another ``P0`` (a
+    warm start) monotonicity is not guaranteed, but ``holds`` checks the result itself, so a
+    success is as rigorous as from 0 (the stabilizing solution is unique); only a failure is
+    not conclusive.  ``abscissa``: store the stabilized loop's
     spectral abscissa (else only a certified upper bound of it, enough for ``holds``).
     """
     N, n = A.shape[0], A.shape[1]

@@ -74,7 +74,7 @@ class ModeSplit:
 
     @classmethod
     def of(cls, A: np.ndarray, Lam: np.ndarray) -> "ModeSplit":
-        N, n = A.shape[0], A.shape[1]
+        n = A.shape[1]
         hat = A + 0.5 * np.diag(Lam)[:, None, None] * np.eye(n)
         pairs = [sla.schur(a, output="real") for a in hat]
         off = Lam - np.diag(np.diag(Lam))
