@@ -96,12 +96,12 @@ def test_structured_norm_equals_the_dense_norm(monkeypatch):
     rng = np.random.default_rng(11)
     A, B, C, Lam = random_mjls(rng, 3, 4, margin=0.3, rate=(0.05, 0.3))
     lower = ct.mode_lower_bound(A, B, C, Lam)
-    dense = ct.hinf_norm(A, B, C, Lam, 2 * lower, rtol=1e-4)
+    dense = ct.hinf_norm(A, B, C, Lam, 2 * lower, rtol=1e-3)
     assert 0 < lower <= dense
     monkeypatch.setattr(ct, "DENSE_SOLVE_LIMIT", 0)
-    structured = ct.hinf_norm(A, B, C, Lam, 2 * lower, rtol=1e-4)
+    structured = ct.hinf_norm(A, B, C, Lam, 2 * lower, rtol=1e-3)
     assert structured == pytest.approx(dense, rel=1e-12)     # every test's verdict agreed
-    assert ct.bounded_real_riccati(A, B, C, Lam, 1.001 * dense).holds
+    assert ct.bounded_real_riccati(A, B, C, Lam, 1.0001 * dense).holds
     assert not ct.bounded_real_riccati(A, B, C, Lam, 0.998 * dense).holds
 
 
