@@ -2,9 +2,9 @@
 # Markov states, sector 10 deg over the 0-20 deg ranges, Sect. 6.6.1); everything else
 # as specs/ch6_apa_of.yaml.  The LMIs solve (benchmarks/bench_mjls_of.py, docs/results.md);
 # `synth build` of it runs the full certificate: the closed-loop checks of mjls_ct on
-# 24 * 12^2 unknowns use the structured coupled Lyapunov solves (mjls_ct_structured), about
-# 16 s of CPU against the design's 65 s (docs/performance.md, "the continuous-time MJLS
-# certificate at N = 24").
+# 24 * 12^2 unknowns use the structured coupled Lyapunov solves (mjls_ct_structured),
+# 16-24 s of CPU against the design's 65-81 s; the whole build about 150 s of CPU
+# (docs/performance.md, "the continuous-time MJLS certificate at N = 24").
 # Sect. 6.6.3: H-infinity output-feedback Markovian control of the UARM for the fault
 # sequence AAA-APA, the continuous-time LMIs of Sect. 6.5 with the book's rates, the
 # proportional-only pre-compensation (K_P of Sect. 6.6.3, no K_D: velocities are not
