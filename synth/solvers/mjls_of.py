@@ -353,15 +353,64 @@ def _gain_lmi(stack: LMIStack, support: Support, v: np.ndarray, gain: slice) -> 
     return out
 
 
+#: Largest condition number of D2_iD2_iᵀ (D1_iᵀD1_i) for the central gain of :func:`central_gains`.
+CENTRAL_COND = 1e12
+
+
+@dataclass(frozen=True)
+class CentralGains:
+    """The central gains of :func:`central_gains`: ``L`` (N, n, q), ``F`` (N, r, n), and per
+    mode whether each exists (``has_l``, ``has_f``: D2_iD2_iᵀ, D1_iᵀD1_i invertible)."""
+
+    L: np.ndarray
+    F: np.ndarray
+    has_l: np.ndarray
+    has_f: np.ndarray
+
+
+def _invertible(G: np.ndarray) -> np.ndarray:
+    return np.linalg.cond(G) < CENTRAL_COND
+
+
+def central_gains(model: ContinuousMarkovModel, X, Y, g: float) -> CentralGains:
+    """The gains that minimize the Schur complements of both LMIs in the order of positive
+    semidefinite matrices, for given X_i, Y_i and g = γ² (module docstring's LMIs).
+
+    The first LMI is, by its −gI block, X̄_i + (X_iW_i + L_iD2_i)(·)ᵀ/g < 0: a quadratic
+    Φ + L_iH + HᵀL_iᵀ + L_iGL_iᵀ in L_i with Φ = A_iᵀX_i + X_iA_i + C1_iᵀC1_i + Σ_j λ_ijX_j
+    + X_iW_iW_iᵀX_i/g, H = C2_i + D2_iW_iᵀX_i/g, G = D2_iD2_iᵀ/g; completing the square,
+    L_i = −HᵀG⁻¹ = −(gC2_iᵀ + X_iW_iD2_iᵀ)(D2_iD2_iᵀ)⁻¹ leaves Φ − HᵀG⁻¹H, below the value at
+    every other L_i.  Likewise the second LMI's Schur complement (of its −I, −diag(Y_j), −gI
+    blocks) is quadratic in F_i with Hessian D1_iᵀD1_i and F_i = −(D1_iᵀD1_i)⁻¹(B_iᵀ +
+    D1_iᵀC1_iY_i).  So, where D2_iD2_iᵀ and D1_iᵀD1_i are invertible, these gains make the
+    full LMIs negative definite exactly when the eliminated ones are (the projection lemma of
+    the module docstring, constructively), with no solve and no bound on |L_i|, |F_i| needed.
+    """
+    m = model
+    G2 = m.D2 @ _t(m.D2)
+    G1 = _t(m.D1) @ m.D1
+    has_l, has_f = _invertible(G2), _invertible(G1)
+    eye_q, eye_r = np.eye(G2.shape[1]), np.eye(G1.shape[1])
+    L = -_t(np.linalg.solve(np.where(has_l[:, None, None], G2, eye_q),
+                            g * m.C2 + m.D2 @ _t(m.W) @ X))
+    F = -np.linalg.solve(np.where(has_f[:, None, None], G1, eye_r), _t(m.B) + _t(m.D1) @ m.C1 @ Y)
+    return CentralGains(L, F, has_l, has_f)
+
+
 def recover_gains(model: ContinuousMarkovModel, v: np.ndarray, margin: float) -> np.ndarray | None:
-    """L_i and F_i for the X, Y, g of ``v`` (the layout of :func:`of_local_lmis`): per mode,
-    the gain that makes the first (second) LMI most negative, min s s.t. F(L_i) ⪯ sI, a
-    small LMI solved by :func:`synth.solvers.lmi_core.solve_two_stage`; ``v`` with them, or
-    None when a mode's best s is not negative (the reduced LMIs hold with too little room)."""
+    """L_i and F_i for the X, Y, g of ``v`` (the layout of :func:`of_local_lmis`).
+
+    Per mode and LMI: the gain that makes the LMI most negative, min s s.t. F(L_i) ⪯ sI, a
+    small LMI solved by :func:`synth.solvers.lmi_core.solve_two_stage`; where that gives no
+    negative s (the eliminated LMIs hold with a margin too small for the interior point's
+    accuracy at the size of that gain, docs/results.md), the central gain of
+    :func:`central_gains` if it makes the LMI negative.  ``v`` with the gains, or None when a
+    mode has neither."""
     m = model
     N, n = m.A.shape[0], m.A.shape[1]
     lay = _layout(N, n, m.C2.shape[1], m.B.shape[2])
     v = v.copy()
+    central = None
     for i in range(N):
         for build, rng_, size in ((_x_lmi, lay.l, lay.El.shape[0]), (_y_lmi, lay.f, lay.Ef.shape[0])):
             stack, sup, (_, gain, _) = build(m, lay, i)
@@ -370,12 +419,30 @@ def recover_gains(model: ContinuousMarkovModel, v: np.ndarray, margin: float) ->
                 res = solve_two_stage(lmi_groups([small]), small.nv, bounds1=[], margin=margin,
                                       cost1=unit(small.nv, small.nv - 1),
                                       what=f"gains of Markov state {i + 1}")
+                found = res.v[:-1] if res.v[-1] < 0 else None
             except InfeasibleError:
+                found = None
+            if found is None:
+                central = central_gains(m, from_coords(v[lay.x], lay.E, N),
+                                        from_coords(v[lay.y], lay.E, N), v[lay.ig]) \
+                    if central is None else central
+                found = _central_if_negative(stack, sup, v, gain, central, i, build is _x_lmi)
+            if found is None:
                 return None
-            if not res.v[-1] < 0:
-                return None
-            v[_mode(rng_, i, size)] = res.v[:-1]
+            v[_mode(rng_, i, size)] = found
     return v
+
+
+def _central_if_negative(stack: LMIStack, support: Support, v: np.ndarray, gain: slice,
+                         central: CentralGains, i: int, first: bool) -> np.ndarray | None:
+    """Mode i's central L_i (``first``) or F_i as coordinates of ``gain``, if it exists and
+    makes ``stack`` (at the known variables of v) negative definite; else None."""
+    if not (central.has_l[i] if first else central.has_f[i]):
+        return None
+    w = (central.L[i] if first else central.F[i]).reshape(-1)
+    small = _gain_lmi(stack, support, v, gain)
+    M = -(small.psd_rows() @ np.concatenate([[1.0], w, [0.0]])).reshape(small.size, small.size)
+    return w if float(np.max(np.linalg.eigvalsh(0.5 * (M + M.T)))) < 0 else None
 
 
 def controller(model: ContinuousMarkovModel, X, Y, L, F, gamma: float):
