@@ -18,13 +18,12 @@ Run: ``PYTHONPATH=. python benchmarks/bench_mjls_of_run.py benchmarks/specs/ch6_
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import time
 
 import numpy as np
 
 import synth.build as build_module
-from synth.kinds import KINDS
+import synth.methods.mjls_of as methods
 from synth.methods.mjls_of import MJLSOFProblem, MJLSOFSolution
 from synth.solvers.mjls_of import balanced, lmi_max_eigs
 from synth.verify import Certificate
@@ -48,10 +47,12 @@ def main() -> None:
     ap.add_argument("spec")
     ap.add_argument("--out", required=True)
     args = ap.parse_args()
-    KINDS["mjls_of"] = dataclasses.replace(
-        KINDS["mjls_of"], certify=lmi_certificate,
-        describe=lambda p, s, c: f"gamma = {s.design.gamma:.6g} (LMI optimum {s.design.gamma_opt:.6g}) "
-                                 f"over {p.model.N} Markov states, LMI checks only")
+    # The kind's row names its stages' functions in synth.methods.mjls_of (looked up at each
+    # use, synth.kinds.Stage): replace the certificate and the one-line result there.
+    methods.certify_mjls_of = lmi_certificate
+    methods.summary_mjls_of = (
+        lambda p, s, c: f"gamma = {s.design.gamma:.6g} (LMI optimum {s.design.gamma_opt:.6g}) "
+                        f"over {p.model.N} Markov states, LMI checks only")
     c0, w0 = time.process_time(), time.perf_counter()
     report = build_module.build(args.spec, args.out)
     print(report)
