@@ -38,7 +38,12 @@ N_Pᵀ Φ N_P < 0 for bases N of the kernels of Q and Pᵀ.  For the first LMI N
 −gI < 0; for the second N_Q' leaves diag(−I, −Y_j, −gI) < 0, implied by Y_j ≻ 0.  So the
 design solves the LMIs N_xᵀ(·)N_x < 0, N_yᵀ(·)N_y < 0 in X_i, Y_i, g only (42 instead of 78
 variables per mode) and then, mode by mode, the smallest λ_max of each LMI over L_i (F_i),
-a small LMI that has a negative value by the lemma (:func:`recover_gains`).  The
+a small LMI that has a negative value by the lemma (:func:`recover_gains`).  Its minimizer
+may be a large gain: where the eliminated LMIs hold with a small margin (1e-7 at the book's
+N = 48, where the re-solve at the point's scale fails), the interior point stops with
+λ_max > 0 at |L_i| ~ 10⁴ (docs/results.md), and the gain is the central one instead, the minimizer of the
+LMI's Schur complement in the semidefinite order in closed form (:func:`central_gains`),
+which makes the LMI negative exactly when the eliminated one is.  The
 controller formulas hold for any L_i, F_i that satisfy the LMIs.  The controller is rebuilt at
 (1 + RECONSTRUCTION_SLACK) times the LMIs' level, where both LMIs only get more negative.
 
