@@ -1,7 +1,8 @@
 # Benchmark: ch6_paa_pap_of at the book's 8 linearization points per control phase (N = 48
 # Markov states, sector 7.5 deg over the reference ranges, Sect. 6.6.1); everything else
-# as specs/ch6_paa_pap_of.yaml.  Its LMIs do not solve yet (the gain recovery fails after a failed
-# re-solve of stage 2, docs/results.md, issue 10 section); `synth build` would also run the
+# as specs/ch6_paa_pap_of.yaml.  Its LMIs solve (stage 2's re-solve at the point's scale
+# fails, the gains are then the central ones, docs/results.md "N = 48"); build it with
+# benchmarks/bench_mjls_of_run.py (LMI checks only): `synth build` would also run the
 # certificate's dense closed-loop checks (mjls_ct) on 48 * 12^2 unknowns.
 # Sect. 6.6.5: H-infinity output-feedback Markovian control of the UARM for the fault
 # sequence AAA-PAA-PAP (joint 1 free at 2.5 s, joint 3 at 3.0 s), the LMIs of Sect. 6.5 with
