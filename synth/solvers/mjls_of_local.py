@@ -194,6 +194,16 @@ def solution_scale(lmis: list[LocalLMI], v: np.ndarray) -> np.ndarray:
                      for l in lmis])
 
 
+def own_solution_scale(lmis: list[LocalLMI], v: np.ndarray) -> np.ndarray:
+    """max(1, |v[support]|∞, |F(v)|∞) per LMI: :func:`solution_scale` over each LMI's own
+    variables only.  Stage 2's |v|∞ is its cap u ≥ λ_max(X_i, Y_i) (near stage 1's size, 1576
+    at N = 48, where the stage-2 point's entries are below 196): a margin relative to it is
+    8 times the point's own and the re-solve is infeasible (docs/results.md)."""
+    return np.array([max(1.0, float(np.max(np.abs(v[l.support]))),
+                         float(np.max(np.abs(l.rows[:, 0] + l.rows[:, 1:] @ v[l.support]))))
+                     for l in lmis])
+
+
 def _status(res) -> str:
     return ("optimal (structured IPM, local)" if res.status == "optimal" else
             f"optimal_inaccurate (structured IPM, local, objective gap {res.gap:.1e})")
@@ -206,7 +216,10 @@ def solve_two_stage_local(lmis: list[LocalLMI], nv: int, *, cost1, bounds1, cost
     hundredth of the margin relative to the data; stage 2 at the margin, re-solved at the
     point's scale when that is more than twice the data's) on local LMIs; None when the
     interior point does not converge in a stage, stage 2 being tried once more at a relative
-    gap of :data:`RETRY_GAP` (the caller then takes the dense path, where Clarabel decides).  ``gap_tol2``: stage 2's relative gap (default Clarabel's)."""
+    gap of :data:`RETRY_GAP` (the caller then takes the dense path, where Clarabel decides).
+    Where the re-solve fails, it is tried at each LMI's own scale (:func:`own_solution_scale`),
+    and where that fails too stage 2's point is kept.  ``gap_tol2``: stage 2's relative gap
+    (default Clarabel's)."""
     gap1 = STAGE1_OPTIONS["tol_gap_rel"]
     gap2 = STAGE2_OPTIONS.get("tol_gap_rel", CLARABEL_TOL) if gap_tol2 is None else gap_tol2
     scale = data_scale(lmis)
@@ -230,5 +243,11 @@ def solve_two_stage_local(lmis: list[LocalLMI], nv: int, *, cost1, bounds1, cost
         v3, r3 = minimize_local(all2, margin * at_point, nv, cost2, b2, gap_tol=gap2,
                                 feas_tol=CLARABEL_TOL)
         statuses.append(_status(r3) if v3 is not None else f"{r3.status} (structured IPM, local)")
+        own = np.maximum(scale2, own_solution_scale(all2, v2))
+        if v3 is None and np.any(own < at_point) and np.any(own > 2.0 * scale2):
+            v3, r3 = minimize_local(all2, margin * own, nv, cost2, b2, gap_tol=gap2,
+                                    feas_tol=CLARABEL_TOL)
+            statuses.append((_status(r3) if v3 is not None else
+                             f"{r3.status} (structured IPM, local)") + ", at each LMI's own scale")
         v2 = v3 if v3 is not None else v2
     return TwoStage(v1, v2, tuple(statuses), 0.0, 0.0)

@@ -106,3 +106,22 @@ def test_no_dense_fallback_beyond_its_memory_budget(monkeypatch):
     monkeypatch.setattr(mo, "DENSE_BYTES", 1000)
     with pytest.raises(InfeasibleError, match=r"dense form would take 0\.0 GiB"):
         output_feedback(two_mode_model())
+
+
+def test_own_solution_scale_is_each_lmis_own_size():
+    # against the dense assembly: the largest |v| among the variables a dense LMI has a
+    # nonzero coefficient for, and its own |F(v)|, per LMI (the caps include u)
+    from synth.solvers.mjls_of_local import own_solution_scale
+    m = sparse_model(np.random.default_rng(2))
+    main, caps, lay = of_lmis(m)
+    local, local_caps, _ = of_local_lmis(m)
+    v = np.random.default_rng(3).standard_normal(lay.nv)
+    v[lay.iu] = 1e3                                   # the caps' bound, far above the rest
+    got = own_solution_scale(local + local_caps, v)
+    for k, dense in enumerate(main + caps):
+        rows = dense.psd_rows()
+        used = np.flatnonzero(np.any(rows[:, 1:] != 0, axis=0))
+        ref = max(1.0, float(np.max(np.abs(v[used]))),
+                  float(np.max(np.abs(rows @ np.concatenate([[1.0], v])))))
+        assert got[k] == pytest.approx(ref, rel=1e-12)
+    assert np.all(got[:len(local)] < 1e3) and np.all(got[len(local):] >= 1e3)
