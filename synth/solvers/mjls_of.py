@@ -41,9 +41,9 @@ variables per mode) and then, mode by mode, the smallest λ_max of each LMI over
 a small LMI that has a negative value by the lemma (:func:`recover_gains`).  Its minimizer
 may be a large gain: where the eliminated LMIs hold with a small margin (1e-7 at the book's
 N = 48, where the re-solve at the point's scale fails), the interior point stops with
-λ_max > 0 at |L_i| ~ 10⁴ (docs/results.md), and the gain is the central one instead, the minimizer of the
-LMI's Schur complement in the semidefinite order in closed form (:func:`central_gains`),
-which makes the LMI negative exactly when the eliminated one is.  The
+λ_max > 0 at |L_i| ~ 10⁴ (docs/results.md), and the gain is the central one instead, the
+minimizer of the LMI's Schur complement in the semidefinite order in closed form
+(:func:`central_gains`), which makes the LMI negative exactly when the eliminated one is.  The
 controller formulas hold for any L_i, F_i that satisfy the LMIs.  The controller is rebuilt at
 (1 + RECONSTRUCTION_SLACK) times the LMIs' level, where both LMIs only get more negative.
 

@@ -3,8 +3,9 @@ Sect. 6.5): the completed squares against the exact quadratic identity, and the 
 point where the eliminated LMIs hold with the data's margin of 1e-7 only (stage 2 kept
 without its re-solve at the point's scale, as at the book's N = 48 where that re-solve
 fails): the per-mode interior point finds no negative λ_max there, the central gains make
-every full LMI negative (written out densely), γ_opt equals Clarabel's on the full LMIs and the loop's H∞ norm (bounded-real
-bisection of synth.solvers.mjls_ct) lies between γ_opt and γ."""
+every full LMI negative (written out densely), γ_opt equals Clarabel's on the full LMIs and
+the loop's H∞ norm (bounded-real bisection of synth.solvers.mjls_ct) lies between γ_opt
+and γ."""
 
 from __future__ import annotations
 
@@ -62,7 +63,8 @@ def test_central_gains_complete_the_squares():
 
 def test_no_central_gain_without_a_regular_d():
     m = sparse_model(np.random.default_rng(4), N=3, n=3, r=2, mw=2, p=1, q=1)
-    c = mo.central_gains(m, _spd(np.random.default_rng(5), 3, 3), _spd(np.random.default_rng(6), 3, 3), 2.0)
+    rng = np.random.default_rng(5)
+    c = mo.central_gains(m, _spd(rng, 3, 3), _spd(rng, 3, 3), 2.0)
     assert not c.has_f.any() and c.has_l.all()       # D1ᵀD1 (2×2) of rank 1
 
 
@@ -80,9 +82,11 @@ def test_gains_recovered_at_the_data_margin_where_the_interior_point_cannot(monk
     with monkeypatch.context() as mp:                  # the per-mode interior point alone
         mp.setattr(mo, "_central_if_negative", lambda *a: None)
         assert recover(m, seen[0], 1e-7) is None
-    assert d.gamma_opt == pytest.approx(mo.output_feedback(m, solver="clarabel").gamma_opt, rel=1e-5)
+    clarabel = mo.output_feedback(m, solver="clarabel")          # the full LMIs
+    assert d.gamma_opt == pytest.approx(clarabel.gamma_opt, rel=1e-5)
     eigs = mo.lmi_max_eigs(m, d.X, d.Y, d.L, d.F, d.gamma_lmi)
     assert max(float(np.max(e)) for e in eigs.values()) < -5e-8   # the LMIs' margin 1e-7, halved
     cl = mo.closed_loop(m, d.Ac, d.Bc, d.Cc)
     assert ct.ms_spectral_abscissa(cl.A, m.Lambda).value < 0
-    assert d.gamma_opt * (1 - 1e-5) < ct.hinf_norm(cl.A, cl.B, cl.C, m.Lambda, 10 * d.gamma) <= d.gamma
+    norm = ct.hinf_norm(cl.A, cl.B, cl.C, m.Lambda, 10 * d.gamma)
+    assert d.gamma_opt * (1 - 1e-5) < norm <= d.gamma
