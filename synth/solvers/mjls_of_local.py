@@ -243,8 +243,8 @@ def solve_two_stage_local(lmis: list[LocalLMI], nv: int, *, cost1, bounds1, cost
         v3, r3 = minimize_local(all2, margin * at_point, nv, cost2, b2, gap_tol=gap2,
                                 feas_tol=CLARABEL_TOL)
         statuses.append(_status(r3) if v3 is not None else f"{r3.status} (structured IPM, local)")
-        own = np.maximum(scale2, own_solution_scale(all2, v2))
-        if v3 is None and np.any(own < at_point) and np.any(own > 2.0 * scale2):
+        own = None if v3 is not None else np.maximum(scale2, own_solution_scale(all2, v2))
+        if own is not None and np.any(own < at_point) and np.any(own > 2.0 * scale2):
             v3, r3 = minimize_local(all2, margin * own, nv, cost2, b2, gap_tol=gap2,
                                     feas_tol=CLARABEL_TOL)
             statuses.append((_status(r3) if v3 is not None else
