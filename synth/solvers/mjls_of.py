@@ -428,9 +428,9 @@ def recover_gains(model: ContinuousMarkovModel, v: np.ndarray, margin: float) ->
             except InfeasibleError:
                 found = None
             if found is None:
-                central = central_gains(m, from_coords(v[lay.x], lay.E, N),
-                                        from_coords(v[lay.y], lay.E, N), v[lay.ig]) \
-                    if central is None else central
+                if central is None:                # depends on X, Y, g only: once
+                    X, Y = (from_coords(v[sl], lay.E, N) for sl in (lay.x, lay.y))
+                    central = central_gains(m, X, Y, v[lay.ig])
                 found = _central_if_negative(stack, sup, v, gain, central, i, build is _x_lmi)
             if found is None:
                 return None
