@@ -50,8 +50,11 @@ TIMES_VARIABLE = "SYNTH_TEST_TIMES"
 
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_protocol(item, nextitem):
-    """With ``SYNTH_TEST_TIMES=<file>``, append ``<CPU s>\\t<wall s>\\t<node id>`` for each test
-    (setup, call and teardown together) as soon as it finishes.
+    """With ``SYNTH_TEST_TIMES=<file>``, append ``<CPU s>\\t<wall s>\\t<node id>\\t<worker>\\t<end>``
+    for each test (setup, call and teardown together) as soon as it finishes: ``worker`` is the
+    xdist worker that ran it (``gw0``, ``gw1``; ``main`` without xdist) and ``end`` the Unix time
+    at which it finished, so that the file also shows how the workers shared the run and how
+    long one ran alone at the end.
 
     ``--durations`` prints only at the end of the session and only wall time; on a shared
     machine the wall time of a test says more about the load than about the test, and a
@@ -65,7 +68,9 @@ def pytest_runtest_protocol(item, nextitem):
         return
     cpu, wall = time.process_time(), time.perf_counter()
     yield
-    line = f"{time.process_time() - cpu:.3f}\t{time.perf_counter() - wall:.3f}\t{item.nodeid}\n"
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "main")
+    line = (f"{time.process_time() - cpu:.3f}\t{time.perf_counter() - wall:.3f}\t{item.nodeid}"
+            f"\t{worker}\t{time.time():.3f}\n")
     fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
     try:
         os.write(fd, line.encode())
