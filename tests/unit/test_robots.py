@@ -78,18 +78,30 @@ def point_masses(params, q):
 
 
 def reference_kinetic_energy(params, q, qd):
-    """T = Σ ½ m |ċ|² + Σ ½ I ω², ċ by complex-step differentiation of the positions along q̇."""
+    """T = Σ ½ m |ċ|² + Σ ½ I ω², ċ by complex-step differentiation of the positions along q̇.
+
+    ``q``, ``q̇`` of shape (n,) give T at one state; of shape (n, k), T at each of k states
+    (one per column), by the same element-wise arithmetic.
+    """
     q, qd = np.asarray(q, float), np.asarray(qd, float)
     moving = point_masses(params, q + 1j * COMPLEX_STEP * qd)
     translational = sum(0.5 * mass * ((x.imag / COMPLEX_STEP) ** 2 + (y.imag / COMPLEX_STEP) ** 2)
                         for mass, (x, y) in moving)
-    link_rates = np.cumsum(qd)  # each link turns at the sum of the joint rates below it
-    rotational = 0.5 * float(np.sum(np.asarray(params["inertias"]) * link_rates**2))
-    return translational + rotational
+    link_rates = np.cumsum(qd, axis=0)  # each link turns at the sum of the joint rates below it
+    inertias = np.asarray(params["inertias"], float).reshape((-1,) + (1,) * (qd.ndim - 1))
+    rotational = 0.5 * np.sum(inertias * link_rates**2, axis=0)
+    return translational + (float(rotational) if qd.ndim == 1 else rotational)
 
 
 def reference_potential_energy(params, q):
     return sum(params["gravity"] * mass * y for mass, (_, y) in point_masses(params, q))
+
+
+def reference_energies(params, states):
+    """T + V at each row (q, q̇) of ``states``, all rows evaluated at once."""
+    n = len(params["masses"])
+    q, qd = states[:, :n].T, states[:, n:].T
+    return reference_kinetic_energy(params, q, qd) + reference_potential_energy(params, q)
 
 
 def reference_lagrangian(params, q, qd):
@@ -268,8 +280,7 @@ def test_free_frictionless_arm_conserves_energy(seed, gravity):
     q, qd = random_state(rng, 3)
     # RK4's energy error scales as dt⁴; falling heavy links reach ~30 rad/s, hence the step.
     states = rk4_trajectory(arm, q, qd, dt=5e-4, steps=6000)
-    energy = np.array([reference_kinetic_energy(params, s[:3], s[3:])
-                       + reference_potential_energy(params, s[:3]) for s in states])
+    energy = reference_energies(params, states)
     assert np.max(np.abs(energy - energy[0])) < 1e-8 * energy_scale(params, q, qd)
 
 
@@ -282,8 +293,7 @@ def test_friction_dissipates_energy(seed, gravity):
     q, qd = random_state(rng, 3)
     dt = 1e-3
     states = rk4_trajectory(arm, q, qd, dt=dt, steps=2000)
-    energy = np.array([reference_kinetic_energy(params, s[:3], s[3:])
-                       + reference_potential_energy(params, s[:3]) for s in states])
+    energy = reference_energies(params, states)
     assert np.all(np.diff(energy) <= 1e-12 * energy_scale(params, q, qd))
     assert energy[-1] < energy[0]
     # dE/dt = −q̇ᵀ diag(f_v) q̇: the loss equals the dissipated work (trapezoid rule).
