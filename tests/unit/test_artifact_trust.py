@@ -7,6 +7,8 @@ would; only the HMAC signature (with a key) or the reader's own checks may refus
 
 from __future__ import annotations
 
+import copy
+import functools
 import os
 import shutil
 import signal
@@ -32,8 +34,17 @@ GOLDEN = sorted((ROOT / "artifacts").glob("*.h5"))
 KEY = b"correct horse battery staple"
 
 
-def golden_tree(name: str) -> Group:
+@functools.lru_cache(maxsize=None)
+def _golden_read(name: str) -> Group:
+    """The golden tree ``name`` as :func:`read_artifact` gives it, read once per session; never
+    handed out itself (:func:`golden_tree` copies it)."""
     return read_artifact(ROOT / "artifacts" / f"{name}.h5").root
+
+
+def golden_tree(name: str) -> Group:
+    """A fresh copy of the golden tree ``name``, free to be mutated (the fuzz test reads one
+    per example: a deep copy costs a fraction of reading and re-hashing the file)."""
+    return copy.deepcopy(_golden_read(name))
 
 
 def rewritten(tmp_path, root: Group, name: str = "t.h5", key: bytes | None = None) -> Path:
@@ -326,7 +337,7 @@ edits = st.tuples(st.integers(0, 10**6), st.sampled_from(["delete", "replace", "
 
 def mutated(name: str, changes) -> Group:
     """The golden tree ``name`` with ``changes`` (see :data:`edits`) applied in order."""
-    root = read_artifact(ROOT / "artifacts" / f"{name}.h5").root
+    root = golden_tree(name)
     for index, action, value, factor in changes:
         listed = [e for e in entries(root) if not (e[0] is root and e[1] == HASH_ATTR)]
         group, key, is_attr = listed[index % len(listed)]
