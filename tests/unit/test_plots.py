@@ -28,8 +28,9 @@ def _read(name):
 @pytest.mark.parametrize("path", GOLDEN, ids=[p.stem for p in GOLDEN])
 def test_every_golden_artifact_plots_into_non_trivial_pngs(path, tmp_path):
     out = tmp_path / "plots"
-    written = plot_artifact(runtime.read_artifact(path, allow_unverified=True), out)
-    if path.stem in NOTHING_TO_PLOT and not runtime.read_artifact(path, allow_unverified=True).root.has("simulation"):
+    artifact = runtime.read_artifact(path, allow_unverified=True)
+    written = plot_artifact(artifact, out)
+    if path.stem in NOTHING_TO_PLOT and not artifact.root.has("simulation"):
         assert written == [] and not out.exists()
         return
     assert written
@@ -197,7 +198,11 @@ def test_markov_figure_states_and_marks_follow_table_6_3_and_the_detection_delay
     np.testing.assert_array_equal(r.realized[window], r.detected[window] + 8)
     np.testing.assert_array_equal(r.realized[known & ~window], r.detected[known & ~window])
     fig = markov_figure({name: r}, "ch6_apa_h2_detected")
-    ax_q, ax_s, ax_t = fig.axes[:3]
-    assert [line.get_label() for line in ax_s.get_lines()[:2]] == ["realized", "detected (law)"]
-    assert ax_s.get_ylabel() == "Markov state" and "torque" in ax_t.get_ylabel()
-    assert sum(1 for x in ax_q.get_lines() if x.get_linestyle() == ":") == 3
+    try:
+        ax_q, ax_s, ax_t = fig.axes[:3]
+        assert [line.get_label() for line in ax_s.get_lines()[:2]] == ["realized", "detected (law)"]
+        assert ax_s.get_ylabel() == "Markov state" and "torque" in ax_t.get_ylabel()
+        assert sum(1 for x in ax_q.get_lines() if x.get_linestyle() == ":") == 3
+    finally:
+        import matplotlib.pyplot as plt
+        plt.close(fig)
