@@ -86,10 +86,25 @@ def test_docs_hold_exactly_the_rendered_tables():
     assert text == rendered(text), "run python -m synth.layout_docs"
 
 
+#: Each golden as :func:`stripped` left it, once a test of this module has read it.
+STRIPPED: dict[Path, Group] = {}
+
+
+def stripped(path: Path, root: Group) -> Group:
+    """``root`` (read from ``path``) without its simulation and with a one-flag certificate, the
+    tampering tests' starting point (smaller files; neither is read before a layout check
+    fails), kept in :data:`STRIPPED`; ``root``'s children are shared, not copied."""
+    items = {k: v for k, v in root.items.items() if k != "simulation"}
+    items["certificate"] = Group({"passed": root.attrs["verified"]})
+    STRIPPED[path] = Group(dict(root.attrs), items)
+    return STRIPPED[path]
+
+
 @pytest.mark.parametrize("path", GOLDEN, ids=[p.stem for p in GOLDEN])
 def test_golden_artifacts_match_their_layouts(path):
     artifact = read_artifact(path)
     LAYOUTS[artifact.kind].check(artifact.root)
+    stripped(path, artifact.root)
 
 
 # ---------------------------------------------------------------------------- tampering
@@ -144,9 +159,7 @@ def test_every_declared_entry_deleted_or_misshaped_is_refused_naming_it(kind_nam
     kind = KINDS[kind_name]
     done = set()
     for path in GOLDEN_BY_KIND[kind_name]:
-        golden = read_artifact(path).root
-        golden.items.pop("simulation", None)        # not read before the layout check fails:
-        golden.items["certificate"] = Group({"passed": golden.attrs["verified"]})  # smaller files
+        golden = STRIPPED[path] if path in STRIPPED else stripped(path, read_artifact(path).root)
         entries = [e for e in _present_entries(kind.layout, golden) if e.where not in done]
         done.update(e.where for e in entries)
         _refused_when_tampered(kind, golden, entries, tmp_path / path.stem, capsys)
