@@ -13,6 +13,10 @@ Our γ_bound must lie within the γ tolerance of SLICOT's estimate (where that e
 attained), our closed loop must be stable with ‖T_zw‖∞ ≤ γ_bound, and never worse than SLICOT's
 achieved norm by more than the tolerance.  python-control's hinfsyn exposes no γ tolerance
 (SB10AD runs with its default sqrt(eps)), so ours runs at RTOL.
+
+SB10AD's answers on the random and COMPleib plants are recorded (``sb10ad_reference.py``:
+its γ and its controller, whose closed-loop norm is computed here); the Chapter 2 plant and
+the plants of ``LIVE`` run SB10AD at every run, which also checks the recording.
 """
 
 import ctypes
@@ -23,11 +27,12 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from synth.lti import StateSpace, hinf_norm, is_stable, lft
+from synth.lti import hinf_norm, is_stable, lft
 from synth.plant import Plant
 from synth.problems.augmented import computed_torque_plant, performance_weight, uncertainty_weight
 from synth.solvers import riccati
 from synth.solvers.riccati import hinfsyn
+from sb10ad_reference import Sb10adAnswer, recorded, sb10ad
 
 control = pytest.importorskip("control")
 slycot = pytest.importorskip("slycot")
@@ -52,17 +57,17 @@ ESTIMATE_BELOW_ACHIEVED = {"EB1", "EB2", "EB4"}
 MAX_STATES = 24  # AC14, EB5 (40) and LAH (48) cost SLICOT 5–10 s each: left to the benchmark
 
 
-def slicot(P):
-    """(γ estimate, achieved norm of its controller) from control.hinfsyn."""
-    K, _, gamma, _ = control.hinfsyn(control.ss(P.A, P.B, P.C, P.D), P.nmeas, P.ncon)
-    cl = lft(P, StateSpace(K.A, K.B, K.C, K.D))
-    return float(gamma), hinf_norm(cl.A, cl.B, cl.C, cl.D)
+def achieved_norm(P, answer: Sb10adAnswer) -> float:
+    """‖T_zw‖∞ of ``P`` closed by SB10AD's controller."""
+    cl = lft(P, answer.K)
+    return hinf_norm(cl.A, cl.B, cl.C, cl.D)
 
 
-def check(P, estimate_attained=None):
-    """Compare with SLICOT; ``estimate_attained`` None means: decide from SLICOT's own loop."""
+def check(P, answer: Sb10adAnswer, estimate_attained=None):
+    """Compare with SLICOT's ``answer`` on ``P``; ``estimate_attained`` None means: decide from
+    SLICOT's own loop."""
     ours = hinfsyn(P, rtol=RTOL)
-    gamma_sly, achieved_sly = slicot(P)
+    gamma_sly, achieved_sly = answer.gamma, achieved_norm(P, answer)
     cl = lft(P, ours.K)
     assert is_stable(cl.A)
     assert ours.gamma <= ours.gamma_bound * (1 + 1e-5)  # 1- and 2-block loops sit at γ exactly
@@ -84,7 +89,7 @@ def chapter2_plant():
 
 def test_chapter2_plant():
     P = chapter2_plant()
-    ours, gamma_sly, achieved_sly = check(P, estimate_attained=True)
+    ours, gamma_sly, achieved_sly = check(P, sb10ad(P), estimate_attained=True)
     assert gamma_sly == pytest.approx(0.50166, rel=1e-5)
     assert achieved_sly == pytest.approx(0.50166, rel=1e-5)
 
@@ -106,9 +111,12 @@ def random_plant(seed):
                              rng.standard_normal((ny, nw)), D22)
 
 
-@pytest.mark.parametrize("seed", range(24))
+RANDOM_SEEDS = range(24)
+
+
+@pytest.mark.parametrize("seed", RANDOM_SEEDS)
 def test_random_plants(seed):
-    check(random_plant(seed))
+    check(random_plant(seed), RECORDED[f"seed{seed}"])
 
 
 def compleib():
@@ -119,11 +127,30 @@ def compleib():
 
 
 COMPLEIB = compleib()
+COMPLEIB_CHECKED = sorted(n for n, P in COMPLEIB.items() if P.nx <= MAX_STATES)
+RECORDED = recorded()
+#: Plants on which SB10AD runs at every run to check its recorded answers (the cheapest ones).
+LIVE = {"seed7": random_plant(7), "seed13": random_plant(13), "AC4": COMPLEIB["AC4"]}
 
 
-@pytest.mark.parametrize("name", sorted(n for n, P in COMPLEIB.items() if P.nx <= MAX_STATES))
+@pytest.mark.parametrize("name", COMPLEIB_CHECKED)
 def test_compleib(name):
-    check(COMPLEIB[name], estimate_attained=name not in ESTIMATE_BELOW_ACHIEVED)
+    check(COMPLEIB[name], RECORDED[name], estimate_attained=name not in ESTIMATE_BELOW_ACHIEVED)
+
+
+def test_the_recording_covers_exactly_the_checked_plants():
+    assert sorted(RECORDED) == sorted([f"seed{s}" for s in RANDOM_SEEDS] + COMPLEIB_CHECKED)
+
+
+@pytest.mark.parametrize("name", sorted(LIVE))
+def test_recording_is_what_sb10ad_returns(name):
+    """The installed SLICOT gives the recorded γ and a controller achieving the recorded
+    controller's norm (1e-6: another BLAS may end SB10AD's bisection one step elsewhere; a
+    changed plant or a stale recording moves both by far more)."""
+    P, answer = LIVE[name], RECORDED[name]
+    live = sb10ad(P)
+    assert live.gamma == pytest.approx(answer.gamma, rel=1e-6)
+    assert achieved_norm(P, live) == pytest.approx(achieved_norm(P, answer), rel=1e-6)
 
 
 # ----- the γ test of the iteration against a full, independent one -------------------------
