@@ -69,9 +69,14 @@ def main() -> None:
     plants = {f"seed{s}": cross.random_plant(s) for s in cross.RANDOM_SEEDS}
     plants.update({n: cross.COMPLEIB[n] for n in cross.COMPLEIB_CHECKED})
     answers = {name: _encoded(sb10ad(P)) for name, P in sorted(plants.items())}
-    RECORDING.write_text(json.dumps({"control": control.__version__, "slycot": slycot.__version__,
-                                     "plants": answers}, indent=0) + "\n")
+    write_recording(answers, {"control": control.__version__, "slycot": slycot.__version__})
     print(f"{len(answers)} plants recorded in {RECORDING}")
+
+
+def write_recording(answers: dict[str, dict], versions: dict[str, str]) -> None:
+    """Write the encoded ``answers`` and the library ``versions`` as JSON, one plant a line."""
+    lines = [f"{json.dumps(name)}: {json.dumps(entry)}" for name, entry in sorted(answers.items())]
+    RECORDING.write_text(json.dumps(versions)[:-1] + ', "plants": {\n' + ",\n".join(lines) + "\n}}\n")
 
 
 if __name__ == "__main__":
