@@ -14,7 +14,9 @@ is a delay of 0.
 from __future__ import annotations
 
 import dataclasses
+import gc
 import math
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -234,8 +236,37 @@ def run(controller: Controller, robot, scenario: Scenario) -> Result:
     noise or sensor fault) takes :func:`_uneventful_loop`, the same operations without the
     per-sample event bookkeeping; there a 3-link model with a kernel on nine floats
     (``unchecked_forward_scalars``) is stepped by ``runtime.integration.rk4_step3_scalars``,
-    the same operations again without a sequence built per stage.
+    the same operations again without a sequence built per stage.  The cyclic garbage
+    collector is held off during the run (:func:`_collector_paused`).
     """
+    with _collector_paused():
+        return _run(controller, robot, scenario)
+
+
+@contextmanager
+def _collector_paused():
+    """Python's cyclic garbage collector held off for the duration (as ``timeit`` does), and
+    switched back on after only if it was on before.
+
+    A run allocates a few lists and tuples of floats per step (the state, the stage slopes,
+    the logged rows), tens of thousands per run.  Each 700 allocations of such containers
+    start a young collection, and every tenth of those an older one; in a process that has
+    imported numpy, h5py and the laws, the full collections they lead to traverse every
+    object the process holds, about a fifth of a 5 s run's time.  Nothing the loop builds
+    refers to itself, so reference counting frees all of it as before; a cycle a law makes
+    is collected once the collector is back on.
+    """
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
+
+
+def _run(controller: Controller, robot, scenario: Scenario) -> Result:
+    """The body of :func:`run`, with the collector held off."""
     ratio = controller.dt / scenario.dt
     hold = int(round(ratio))
     if hold < 1 or abs(ratio - hold) > 1e-9 * ratio:
@@ -245,7 +276,8 @@ def run(controller: Controller, robot, scenario: Scenario) -> Result:
     n = robot.n
     if scenario.n != n:
         raise ValueError(f"reference has {scenario.n} joints, robot has {n}")
-    rng = np.random.default_rng(scenario.seed)
+    # numpy.random is imported (about 20 ms in a fresh process) only for a run with noise
+    rng = np.random.default_rng(scenario.seed) if scenario.noise_std > 0 else None
     mode_steps = None if scenario.modes is None else scenario.modes.period / scenario.dt
     plant = _Plant(scenario)
     controller.reset()
@@ -308,15 +340,18 @@ def run(controller: Controller, robot, scenario: Scenario) -> Result:
             if control:
                 try:
                     if float_step is not None:
-                        out = float_step(time, (q, qd, *reference.lists[k]))
+                        command = _torque(*float_step(time, (q, qd, *reference.lists[k])), n, time, k,
+                                          reports)
+                        out = None
                     else:
                         out = controller.step(time, Measurement(q_seen, qd_seen, ref[0], ref[1], ref[2], None,
                                                                 None, config, plant.held,
                                                                 None if mode < 0 else mode))
                 except MeasurementError as exc:
                     raise _refused(time, exc) from None
-                command = _command(out, n, time, k, reports)
-                if out.brakes is not None:
+                if out is not None:
+                    command = _torque(out.u, out.status, n, time, k, reports)
+                if out is not None and out.brakes is not None:
                     for j in np.flatnonzero(np.asarray(out.brakes, bool) != plant.braked):
                         plant.set_brake(time, int(j), bool(out.brakes[j]))
             elif reference.table is None:
@@ -361,16 +396,20 @@ def _refused(time: float, exc: MeasurementError) -> FloatingPointError:
     return FloatingPointError(f"the controller refused the sample at t = {time:.4f} s: {exc}")
 
 
-def _command(out, n: int, time: float, k: int, reports: dict) -> list[float]:
-    """The torque of the controller's command ``out`` at sample ``k`` as n floats, its status
-    figures recorded in ``reports``; FloatingPointError if it is mis-shaped or not finite."""
-    u = out.u
-    if type(u) is not np.ndarray or u.dtype is not _FLOAT64:
-        u = np.asarray(u, float)
-    if u.shape != (n,) or not _all_finite(command := u.tolist()):
-        raise FloatingPointError(f"controller returned a non-finite or mis-shaped torque at t = {time:.4f} s")
-    if out.status:
-        for name, value in out.status.items():
+def _torque(u, status: dict, n: int, time: float, k: int, reports: dict) -> list[float]:
+    """The torque ``u`` the controller commands at sample ``k`` as n floats, its ``status``
+    figures recorded in ``reports``; FloatingPointError if it is mis-shaped or not finite.
+    A list is a float law's own torque (``GuardedLaw.output_floats``: finite floats, checked
+    by its guard) and is taken as it is where it has n entries."""
+    if type(u) is list and len(u) == n:
+        command = u
+    else:
+        if type(u) is not np.ndarray or u.dtype is not _FLOAT64:
+            u = np.asarray(u, float)
+        if u.shape != (n,) or not _all_finite(command := u.tolist()):
+            raise FloatingPointError(f"controller returned a non-finite or mis-shaped torque at t = {time:.4f} s")
+    if status:
+        for name, value in status.items():
             samples, values = reports.setdefault(name, ([], []))
             samples.append(k), values.append(value)
     return command
@@ -384,7 +423,7 @@ def _uneventful_loop(float_step, hold: int, steps: int, times: list, reference, 
     general loop in the same order, without its per-sample event bookkeeping; returns its
     rows (q, q̇, the applied and commanded torques, the disturbance at each sample)."""
     step, motion, h = integrator
-    refs = reference.lists
+    n, refs = len(q), reference.lists
     d0, dm, d1 = disturbance.tabulated(len(times))
     qs, qds, commands = [q], [qd], []
     command = None
@@ -392,8 +431,7 @@ def _uneventful_loop(float_step, hold: int, steps: int, times: list, reference, 
     try:
         for k in range(steps + 1):
             if k % hold == 0:
-                command = _command(float_step(times[k], (q, qd, *refs[k])), len(q), times[k], k,
-                                   reports)
+                command = _torque(*float_step(times[k], (q, qd, *refs[k])), n, times[k], k, reports)
             commands.append(command)
             if k == steps:
                 break
@@ -407,19 +445,34 @@ def _uneventful_loop(float_step, hold: int, steps: int, times: list, reference, 
 
 
 def _float_step(controller, n: int) -> Callable | None:
-    """The controller's ``step_floats`` where the loop may hand it its own lists of floats:
-    a :class:`~runtime.laws.base.GuardedLaw` with ``float_inputs`` that reads exactly the
-    joint fields (q, q̇, q^d, q̇^d, q̈^d, n each) and keeps the guarded step and its checks
-    (a robot-derived :class:`~runtime.laws.base.ExplicitPlantLaw` reads nothing else); else
-    None (the controller gets a :class:`~runtime.laws.base.Measurement`)."""
+    """``(t, values) -> (u, status)``, the controller's step on the loop's own lists of floats,
+    where the loop may hand it those: a :class:`~runtime.laws.base.GuardedLaw` with
+    ``float_inputs`` that reads exactly the joint fields (q, q̇, q^d, q̇^d, q̈^d, n each) and
+    keeps the guarded step and its checks (a robot-derived
+    :class:`~runtime.laws.base.ExplicitPlantLaw` reads nothing else).  Its ``output_floats``
+    without a torque limit (u as the law computed it, no Command built), else the u and
+    status of its ``step_floats`` (the clipped command); None where the controller gets a
+    :class:`~runtime.laws.base.Measurement`."""
     cls = type(controller)
     if not (isinstance(controller, GuardedLaw) and controller.float_inputs
-            and cls.step is GuardedLaw.step and cls._advance_checked is GuardedLaw._advance_checked
+            and all(getattr(cls, name) is getattr(GuardedLaw, name) for name in _GUARDED_STEP)
             and (cls._checked is GuardedLaw._checked
                  or (cls._checked is ExplicitPlantLaw._checked and controller.measured is None))
             and controller.inputs == tuple((name, n) for name in JOINT_FIELDS)):
         return None
-    return controller.step_floats
+    if controller.torque_limit is None:
+        return controller.output_floats
+
+    def clipped(t: float, values: tuple) -> tuple:
+        command = controller.step_floats(t, values)
+        return command.u, command.status
+
+    return clipped
+
+
+#: The methods of GuardedLaw's checked step, which a law on the float path must not override.
+_GUARDED_STEP = ("step", "step_floats", "output_floats", "_advance_checked", "_output_checked",
+                 "_command")
 
 
 def _all_finite(values: list[float]) -> bool:

@@ -291,16 +291,37 @@ class GuardedLaw:
         lists of floats of their lengths (the caller guarantees the types and lengths, as
         ``runtime.sim.run`` does for its own state): the time and every entry's finiteness
         are checked, and refused, as by :meth:`step`."""
+        return self._command(*self.output_floats(t, values))
+
+    def output_floats(self, t: float, values: tuple[list, ...]) -> tuple[list | np.ndarray, dict]:
+        """:meth:`step_floats` up to its :class:`Command`: the checked and committed step's
+        unclipped torque u (a list of finite floats where :meth:`advance_floats` gives one,
+        else an array) and its status figures.  ``runtime.sim.run`` takes this for a law
+        without ``torque_limit``, whose command is u as it is, and so keeps the torque as
+        the floats it integrates."""
         if type(t) is not float or not _isfinite(t) or (self.stateful and not (
                 (t > self._previous_t) if self._previous_t is not None else t >= 0)):
             t = checked_time(t, self.stateful, self._previous_t)
         if not _isfinite(sum(_flat(values))):          # a finite total: every entry finite
             refuse_non_finite(self._names, tuple(map(np.array, values)), "")
-        return self._advance_checked(t, None, values)
+        return self._output_checked(t, None, values)
 
     def _advance_checked(self, t: float, m: Measurement | None, values) -> Command:
         """The law's step on a checked sample (``m``, or only its ``values`` for a law with
-        ``float_inputs``): its arithmetic, the finiteness of what it gives, the commit."""
+        ``float_inputs``) as a :class:`Command` (:meth:`_output_checked`)."""
+        return self._command(*self._output_checked(t, m, values))
+
+    def _command(self, u, status: dict) -> Command:
+        """The command of a checked step's u and status: u as an array, clipped to
+        ``torque_limit`` where the law has one (:func:`limited`)."""
+        if type(u) is not _NDARRAY:
+            u = np.array(u)
+        return Command(u, None, status) if self.torque_limit is None else \
+            limited(u, self.torque_limit, status)
+
+    def _output_checked(self, t: float, m: Measurement | None, values) -> tuple:
+        """The law's arithmetic on a checked sample, the finiteness of what it gives, the
+        commit: (u, status), u as the arithmetic gave it."""
         try:
             out = self.advance_floats(t, values) if self.float_inputs else self.advance(t, m)
         except (ArithmeticError, np.linalg.LinAlgError, ExpressionError, RuntimeWarning) as exc:
@@ -319,14 +340,10 @@ class GuardedLaw:
                 (np.asarray(u, float), np.asarray(state, float))
             refuse_non_finite(("u", "state"), produced, "the law's arithmetic gave a non-finite "
                               "result from a finite sample: ")
-        if type(u) is not _NDARRAY:
-            u = np.array(u)
-        command = Command(u, None, out.status) if self.torque_limit is None else \
-            limited(u, self.torque_limit, out.status)
         if self.stateful:
             self.commit(state)
             self._previous_t = t
-        return command
+        return u, out.status
 
 
 class ExplicitPlantLaw:
