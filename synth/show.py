@@ -7,9 +7,9 @@ import numpy as np
 import runtime
 from runtime.artifact import Artifact, Group
 from runtime.errors import ArtifactError
+from runtime.indexes import INDEXES
 from runtime.sim import run
 from runtime.stored import robot_from_group, scenario_from_group
-from synth.explicit_runs import INDEX_KEYS, index_line
 
 #: Certificate arrays that are a point ρ (suffix "") or a rate ρ̇ (suffix "/s") of the scheduling
 #: parameters, shown per parameter in the unit the spec gave them in.
@@ -85,13 +85,21 @@ def stored_cases(artifact: Artifact):
     return plant, cases
 
 
+#: The index names of a robot run (``runtime.sim.run``'s ``Result.indexes``).
+_ROBOT_INDEXES = frozenset(INDEXES) | {"t_r"}
+
+
 def case_line(case: str, idx: dict) -> str:
     """A simulated case's indexes on one line: those of an explicit plant
     (``synth.explicit_runs.index_line``), else L2[x~] and E[tau] first where the run has them
     (a closed chain's runtime run has E[tau] only: its load-space indexes are the kind's, in
-    the certificate), then the others by name."""
-    if any(k in idx for k in INDEX_KEYS):
-        return index_line(case, idx)
+    the certificate), then the others by name.  (``synth.explicit_runs``, and the explicit
+    simulation and laws it imports, is imported only for indexes a robot run does not give.)"""
+    if not idx.keys() <= _ROBOT_INDEXES:
+        from synth.explicit_runs import INDEX_KEYS, index_line
+
+        if any(k in idx for k in INDEX_KEYS):
+            return index_line(case, idx)
     parts = [f"L2[x~] = {idx['L2']:.4f}"] if "L2" in idx else []
     parts += [f"E[tau] = {idx['E_tau']:.4f} N m s"] if "E_tau" in idx else []
     parts += [f"{k} = {v:.4g}" for k, v in sorted(idx.items()) if k not in ("L2", "E_tau", "t_r")]

@@ -14,7 +14,9 @@ new entry here, never an edit of the simulation.  A model module defines
 
 from __future__ import annotations
 
-from types import MappingProxyType
+import importlib
+from collections.abc import Iterator, Mapping
+from types import ModuleType
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -24,7 +26,6 @@ from runtime.errors import ArtifactError
 from runtime.robots import planar_arm
 from runtime.robots.linearization import Linearization
 from runtime.robots.planar_arm import PlanarArm
-from runtime.robots import closed_chain          # after planar_arm, which it imports
 
 __all__ = ["RobotModel", "Linearization", "PlanarArm", "MODELS", "robot_to_group",
            "robot_from_group"]
@@ -73,8 +74,26 @@ class RobotModel(Protocol):
         """Jacobians of ẋ = [q̇; q̈(q, q̇, τ)] at (q, q̇, τ), Sect. 6.3."""
 
 
-#: Model modules keyed by the ``model`` attribute of their stored group.
-MODELS = MappingProxyType({planar_arm.NAME: planar_arm, closed_chain.NAME: closed_chain})
+class _Models(Mapping):
+    """Model modules by the ``model`` attribute of their stored group, each imported at its
+    first lookup (a planar arm's build or load does not compile the closed chain)."""
+
+    def __init__(self, modules: dict[str, str]):
+        self._modules = dict(modules)
+
+    def __getitem__(self, name: str) -> ModuleType:
+        return importlib.import_module(self._modules[name])
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._modules)
+
+    def __len__(self) -> int:
+        return len(self._modules)
+
+
+#: Model modules keyed by the ``model`` attribute of their stored group (each module's NAME).
+MODELS = _Models({planar_arm.NAME: "runtime.robots.planar_arm",
+                  "closed_chain": "runtime.robots.closed_chain"})
 
 
 def robot_to_group(robot) -> Group:
