@@ -3,11 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
-import multiprocessing
 import os
 import threading
-from concurrent.futures import ProcessPoolExecutor
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
@@ -243,32 +240,50 @@ def case_processes() -> int:
 
 
 def run_cases(controller, plant, cases) -> list:
-    """The :class:`~runtime.sim.Result` of every case run in a forked process, side by side
-    (one process per case, at most :func:`case_processes`), or None for a case to run here.
+    """The :class:`~runtime.sim.Result` of every case, the first run here and the others in
+    forked processes meanwhile (at most :func:`case_processes` processes in all, this one
+    included), or None for a case to run here.
 
     Every case is None (all run here, one after the other) with one case or one process
     allowed, where ``fork`` is unavailable, in a daemon process, with other threads running (a
-    fork copies only the calling thread) or when a process of the pool died.  A case whose run
-    raised is None too: run again here, it raises or diverges as it would have.  Each run starts from ``controller.reset()`` on its own copy
-    of the controller, so the results are those of the runs one after the other.
+    fork copies only the calling thread) or when the pool could not start; a case whose run
+    raised, or whose process died, is None too: run again here, it raises or diverges as it
+    would have.  Each run starts from ``controller.reset()`` on its own copy of the
+    controller (the forks are taken before the first case runs here), so the results are
+    those of the runs one after the other.  (``concurrent.futures`` and ``multiprocessing``
+    are imported only when the cases do run side by side.)
     """
     global _FORKED
     workers = min(len(cases), case_processes())
-    if workers < 2 or "fork" not in multiprocessing.get_all_start_methods() \
-            or multiprocessing.current_process().daemon or threading.active_count() > 1:
+    if workers < 2:
+        return [None] * len(cases)
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
+
+    if "fork" not in multiprocessing.get_all_start_methods() or multiprocessing.current_process().daemon \
+            or threading.active_count() > 1:
         return [None] * len(cases)
     _FORKED = (controller, plant, [scenario for _, scenario in cases])
     try:
-        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
-            return list(pool.map(_forked_case, range(len(cases))))
-    except BrokenProcessPool:             # e.g. killed for memory: the cases run here instead
+        with ProcessPoolExecutor(workers - 1, mp_context=multiprocessing.get_context("fork")) as pool:
+            futures = [pool.submit(_case, index) for index in range(1, len(cases))]
+            results = [_case(0)]                    # this process's share, meanwhile
+            for future in futures:
+                try:
+                    results.append(future.result())
+                except BrokenProcessPool:           # e.g. killed for memory: run here instead
+                    results.append(None)
+            return results
+    except (BrokenProcessPool, OSError):            # the pool could not start
         return [None] * len(cases)
     finally:
         _FORKED = ()
 
 
-def _forked_case(index: int):
-    """The run of case ``index`` of :data:`_FORKED` (in a forked process), None if it raised."""
+def _case(index: int):
+    """The run of case ``index`` of :data:`_FORKED` (here or in a forked process), None if
+    it raised."""
     controller, plant, scenarios = _FORKED
     try:
         return run(controller, plant, scenarios[index])
