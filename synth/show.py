@@ -23,6 +23,8 @@ def describe(artifact: Artifact) -> str:
     """The summary ``synth show`` prints; every string from the artifact goes through
     :func:`printable`, every value through :func:`_fmt`, so no stored value can reach the
     terminal as control characters or fail to print."""
+    from synth.explicit_runs import INDEX_KEYS, index_line
+
     a = artifact.attrs
     lines = [printable(artifact.path),
              f"  kind {printable(a['kind'])}, name {printable(a['name'])}, synth "
