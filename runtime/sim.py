@@ -14,9 +14,7 @@ is a delay of 0.
 from __future__ import annotations
 
 import dataclasses
-import gc
 import math
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -31,6 +29,7 @@ from runtime.laws.base import JOINT_FIELDS, Controller, ExplicitPlantLaw, Guarde
 from runtime.modes import MarkovModes
 from runtime.robots import actuation
 from runtime.robots.actuation import ACTIVE, FREE, LOCKED
+from runtime.sim_collector import collector_paused
 from runtime.trajectory import QuinticTrajectory, ViaPointTrajectory
 
 
@@ -237,32 +236,10 @@ def run(controller: Controller, robot, scenario: Scenario) -> Result:
     per-sample event bookkeeping; there a 3-link model with a kernel on nine floats
     (``unchecked_forward_scalars``) is stepped by ``runtime.integration.rk4_step3_scalars``,
     the same operations again without a sequence built per stage.  The cyclic garbage
-    collector is held off during the run (:func:`_collector_paused`).
+    collector is held off during the run (``runtime.sim_collector``).
     """
-    with _collector_paused():
+    with collector_paused():
         return _run(controller, robot, scenario)
-
-
-@contextmanager
-def _collector_paused():
-    """Python's cyclic garbage collector held off for the duration (as ``timeit`` does), and
-    switched back on after only if it was on before.
-
-    A run allocates a few lists and tuples of floats per step (the state, the stage slopes,
-    the logged rows), tens of thousands per run.  Each 700 allocations of such containers
-    start a young collection, and every tenth of those an older one; in a process that has
-    imported numpy, h5py and the laws, the full collections they lead to traverse every
-    object the process holds, about a fifth of a 5 s run's time.  Nothing the loop builds
-    refers to itself, so reference counting frees all of it as before; a cycle a law makes
-    is collected once the collector is back on.
-    """
-    enabled = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if enabled:
-            gc.enable()
 
 
 def _run(controller: Controller, robot, scenario: Scenario) -> Result:

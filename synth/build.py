@@ -15,6 +15,7 @@ from runtime import controller_from_artifact, load
 from runtime.artifact import Artifact, Group
 from runtime.errors import ArtifactError, ExpressionError
 from runtime.sim import run
+from runtime.sim_collector import collector_paused
 from runtime.stored import result_to_items, robot_to_group, scenario_to_group
 from synth.artifact import new_root, write_artifact
 from synth.errors import SpecError, SynthesisError
@@ -159,7 +160,8 @@ def build(spec_path: str | Path, out_dir: str | Path, sign_key: bytes | None = N
     kind = kind_of(spec)
     path = artifact_path(spec, Path(out_dir))
     check_out_dir(Path(out_dir))
-    problem = read_problem(kind, spec)
+    with collector_paused():            # the kind's modules (and scipy) import here
+        problem = read_problem(kind, spec)
     solution = staged("solve", kind.solve, problem)
     cert = staged("certify", kind.certify, problem, solution)
     root = new_root(kind.name, spec.root.raw("name"), spec.sha256, cert.passed)

@@ -14,6 +14,7 @@ import numpy as np
 
 from runtime.artifact import read_artifact
 from runtime.errors import ArtifactError, ExpressionError
+from runtime.sim_collector import collector_paused
 from synth import __version__
 from synth.errors import SpecError, SynthesisError
 
@@ -123,8 +124,9 @@ def _build(args) -> int:
     One after the other, each build is announced before it starts; in parallel (several jobs
     and specs, or a scheduler), each result is printed as it arrives, prefixed with its spec.
     """
-    from synth.build import specs_in
-    from synth.campaign import CampaignError, run_campaign
+    with collector_paused():                # about 100 collections while these import
+        from synth.build import specs_in
+        from synth.campaign import CampaignError, run_campaign
 
     specs = [str(s) for target in args.specs for s in specs_in(target)]
     parallel = args.scheduler is not None or (args.jobs > 1 and len(specs) > 1)
