@@ -6,7 +6,8 @@ alternately so that both see the same load, and reports per tree the median CPU 
 seconds of the run (measured inside the child, imports and loading excluded), the same with
 a law that costs nothing (a constant command: the loop and the plant alone), the µs per
 call of the arm's float forward dynamics (``unchecked_forward_dynamics``, best of 5 windows of
-20 000 calls), and the largest difference of q, q̇ and τ between the two trees' runs.
+20 000 calls), the cyclic collector's collections during the run with the law and their
+seconds (``gc.callbacks``), and the largest difference of q, q̇ and τ between the two trees' runs.
 
 Usage:  OPENBLAS_NUM_THREADS=1 python benchmarks/bench_loop.py --baseline DIR [--repeats 5]
 """
@@ -28,7 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: Run in the child: time the case with the real law and with a constant command, save q, q̇, τ.
 CHILD = """
-import json, sys, time
+import gc, json, sys, time
 import numpy as np
 import runtime
 from runtime.laws.base import Command
@@ -54,6 +55,8 @@ class Constant:
         return self.command
 
 
+collections = []
+gc.callbacks.append(lambda phase, info: collections.append((phase, time.perf_counter())))
 figures = {}
 for name, controller in (("law", law), ("constant", Constant())):
     c0, w0 = time.process_time(), time.perf_counter()
@@ -61,6 +64,8 @@ for name, controller in (("law", law), ("constant", Constant())):
     figures[name] = (time.process_time() - c0, time.perf_counter() - w0)
     if name == "law":
         np.save(sys.argv[2], np.hstack([result.q, result.qd, result.tau]))
+        stamps = [t for _, t in collections]
+        figures["gc"] = (len(stamps) // 2, sum(stamps[1::2]) - sum(stamps[0::2]))
 q, qd, tau = [0.1, -0.4, 0.7], [0.3, 0.2, -0.5], [0.01, -0.02, 0.03]
 windows = []
 for _ in range(5):
@@ -101,6 +106,10 @@ def main():
             print(f"| {unit} | {a:.3f} | {b:.3f} | {b / a:.2f} |")
     a, b = (statistics.median(f["forward_us"] for f in figures[name]) for name in trees)
     print(f"| forward dynamics, µs CPU per call | {a:.2f} | {b:.2f} | {b / a:.2f} |")
+    for index, unit in ((0, "collections of the cyclic collector during the run"),
+                        (1, "their time, wall s")):
+        a, b = (statistics.median(f["gc"][index] for f in figures[name]) for name in trees)
+        print(f"| {unit} | {a:.3g} | {b:.3g} | – |")
     print(f"max |[q, q̇, τ]_now − [q, q̇, τ]_baseline| = {np.abs(now - base).max():.1e}")
 
 
