@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
+from itertools import chain
 from typing import Callable
 
 import numpy as np
@@ -357,8 +358,10 @@ def _run(controller: Controller, robot, scenario: Scenario) -> Result:
 
     logs = _piecewise_logs(marks, steps + 1)
     q_ref, qd_ref = reference.tables()
-    result = Result(t, np.array(rows["q"]), np.array(rows["qd"]), q_ref, qd_ref,
-                    np.array(rows["tau"]), np.array(rows["cmd"]), np.array(rows["dist"]),
+    tau = _table(rows["tau"], n)
+    commanded = tau.copy() if rows["cmd"] is rows["tau"] else _table(rows["cmd"], n)
+    result = Result(t, _table(rows["q"], n), _table(rows["qd"], n), q_ref, qd_ref,
+                    tau, commanded, _table(rows["dist"], n),
                     {**logs, "holding_torque": holding_log, **_status_logs(reports, steps + 1)},
                     tuple(plant.events))
     indexes = {name: INDEXES[name](result, scenario.index_horizon) for name in scenario.indexes}
@@ -450,6 +453,13 @@ def _float_step(controller, n: int) -> Callable | None:
 #: The methods of GuardedLaw's checked step, which a law on the float path must not override.
 _GUARDED_STEP = ("step", "step_floats", "output_floats", "_advance_checked", "_output_checked",
                  "_command")
+
+
+def _table(rows: list, n: int) -> np.ndarray:
+    """The logged ``rows`` (sequences of n floats) as one (len(rows), n) float array, the same
+    values as ``np.array(rows)``: one pass over the floats (``np.fromiter``), which takes
+    about half the time of ``np.array`` inspecting every row of a 5 001-row log."""
+    return np.fromiter(chain.from_iterable(rows), float, len(rows) * n).reshape(len(rows), n)
 
 
 def _all_finite(values: list[float]) -> bool:
