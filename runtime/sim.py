@@ -319,7 +319,7 @@ def _run(controller: Controller, robot, scenario: Scenario) -> Result:
                 try:
                     if float_step is not None:
                         command = _torque(*float_step(time, (q, qd, *reference.lists[k])), n, time, k,
-                                          reports)
+                                          reports, guarded=True)
                         out = None
                     else:
                         out = controller.step(time, Measurement(q_seen, qd_seen, ref[0], ref[1], ref[2], None,
@@ -376,12 +376,13 @@ def _refused(time: float, exc: MeasurementError) -> FloatingPointError:
     return FloatingPointError(f"the controller refused the sample at t = {time:.4f} s: {exc}")
 
 
-def _torque(u, status: dict, n: int, time: float, k: int, reports: dict) -> list[float]:
+def _torque(u, status: dict, n: int, time: float, k: int, reports: dict,
+            guarded: bool = False) -> list[float]:
     """The torque ``u`` the controller commands at sample ``k`` as n floats, its ``status``
     figures recorded in ``reports``; FloatingPointError if it is mis-shaped or not finite.
-    A list is a float law's own torque (``GuardedLaw.output_floats``: finite floats, checked
-    by its guard) and is taken as it is where it has n entries."""
-    if type(u) is list and len(u) == n:
+    ``guarded``: ``u`` comes from a float law's ``GuardedLaw.output_floats``, whose guard has
+    checked it finite, and a list of n entries (the floats the law computed) is taken as it is."""
+    if guarded and type(u) is list and len(u) == n:
         command = u
     else:
         if type(u) is not np.ndarray or u.dtype is not _FLOAT64:
@@ -411,7 +412,8 @@ def _uneventful_loop(float_step, hold: int, steps: int, times: list, reference, 
     try:
         for k in range(steps + 1):
             if k % hold == 0:
-                command = _torque(*float_step(times[k], (q, qd, *refs[k])), n, times[k], k, reports)
+                command = _torque(*float_step(times[k], (q, qd, *refs[k])), n, times[k], k, reports,
+                                  guarded=True)
             commands.append(command)
             if k == steps:
                 break

@@ -74,6 +74,19 @@ def test_the_collector_is_off_during_a_run_and_as_before_after_it(enabled):
         (gc.enable if was else gc.disable)()
 
 
+class ListCommand(Probe):
+    """A controller (not a GuardedLaw) whose command's u is a plain list."""
+
+    def step(self, t, m):
+        return Command([0.0, float("nan") if t >= 0.01 else 0.0, 0.0])
+
+
+def test_a_list_torque_from_an_unguarded_controller_is_still_checked():
+    _, plant, scenario = stored(duration=0.02)
+    with pytest.raises(FloatingPointError, match=r"non-finite or mis-shaped torque at t = 0\.0100 s"):
+        run(ListCommand(plant.n, scenario.dt), plant, scenario)
+
+
 def test_output_floats_gives_steps_torque_as_its_list_bit_for_bit():
     art, _, _ = stored()
     law, reference = (runtime.controller_from_artifact(art) for _ in range(2))
