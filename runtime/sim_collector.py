@@ -21,7 +21,11 @@ from contextlib import contextmanager
 @contextmanager
 def collector_paused():
     """The collector off for the duration (as ``timeit`` does while it times), and switched
-    back on after only if it was on before, also when the body raises."""
+    back on after only if it was on before, also when the body raises.
+
+    The switch is the interpreter's, not the thread's: of runs in several threads, the one
+    that found the collector on switches it back on when it ends (the others then finish with
+    it on, which costs them time, not results)."""
     enabled = gc.isenabled()
     gc.disable()
     try:
