@@ -78,3 +78,32 @@ def test_the_environment_caps_the_processes(monkeypatch):
         monkeypatch.setenv(PROCESSES_VARIABLE, bad)
         with pytest.raises(SpecError, match=f"{PROCESSES_VARIABLE}='{bad}' is not a positive"):
             case_processes()
+
+
+class DiesInAChild:
+    """A law that ends the process it runs in unless that is the test's own: a forked case
+    whose process dies (as one killed for memory)."""
+
+    def __init__(self, law, parent):
+        self.law, self.dt, self.parent = law, law.dt, parent
+
+    def reset(self):
+        if os.getpid() != self.parent:
+            os._exit(3)
+        self.law.reset()
+
+    def step(self, t, m):
+        return self.law.step(t, m)
+
+
+@needs_fork
+def test_the_first_case_runs_here_and_a_case_whose_process_died_is_left_to_run_here():
+    artifact = read_artifact(ARTIFACTS / "ch2_hinf.h5")
+    plant, cases = stored_cases(artifact)
+    cases = [(name, _short(scenario)) for name, scenario in cases]
+    controller = DiesInAChild(runtime.controller_from_artifact(artifact), os.getpid())
+    here, died = run_cases(controller, plant, cases)
+    assert died is None                                  # run again by the caller
+    alone = run(runtime.controller_from_artifact(artifact), plant, cases[0][1])
+    for name in FIELDS:
+        np.testing.assert_array_equal(getattr(here, name), getattr(alone, name), err_msg=name)
