@@ -212,29 +212,38 @@ class NeuralHinfLaw(GuardedLaw):
     def _setup_floats(self) -> None:
         """The float path, for 3 joints where the arm has its torque kernel
         (``unchecked_torque``).  One product of a block matrix with z = [q̃; q̃̇; x_e; 1]
-        gives, in order: q̇_r − q̇^d, q̈_r − q̈^d, −T12⁻¹R⁻¹ s and s (from [q̃; q̃̇]), the hidden
-        pre-activations W x_e + m of Eq. (4.8), and the entries (T12 s)_k of network k
-        repeated for its p weights, each scaled by −(Z⁻¹)_jj when Z is diagonal (then
-        Φ = ζ ∘ those rows).  The signals of the joints are floats, the n p weights a numpy
-        array."""
+        gives, in order: q̇_r − q̇^d, q̈_r − q̈^d, −T12⁻¹R⁻¹ s, s and T12 s (from [q̃; q̃̇]), the hidden
+        pre-activations W x_e + m of Eq. (4.8) (the bias as a column), and, for each of the
+        n p weights, the entry (T12 s)_k of its network k scaled by −dt (Z⁻¹)_jj when Z is
+        diagonal (by dt when it is not), so that the Euler increment dt Φ is ζ ∘ those rows
+        (then −Z⁻¹ applied by one product).  One product of ζ ∘ Θ with the rows of ``_sums``
+        gives ΞΘ of Eq. (4.9) and, when Z is diagonal, the sums e_k = Σ_j dt (−Z⁻¹)_jj Θ_j ζ_j
+        over network k, so that Θᵀ(dt Φ) = Σ_k (T12 s)_k e_k of the projection (4.7) is
+        three products on floats.  The signals of the joints are floats, the n p weights a
+        numpy array."""
         n, layers, tr = self.nominal.n, self.layers, self.transform
         self.float_inputs = n == 3 and hasattr(self.nominal, "unchecked_torque")
         p = layers.neurons
         size, inputs, owner = n * p, 5 * n, np.repeat(np.arange(n), p)
         s_rows = np.hstack((tr.T11, tr.T12))
-        repeated = (tr.T12 @ s_rows)[owner]
+        repeated = self.dt * (tr.T12 @ s_rows)[owner]
         self._Z_diagonal = negated_diagonal(self.Z_inv)
+        sums = np.kron(np.eye(n), np.ones(p))                        # ΞΘ = sums (ζ ∘ Θ)
         if self._Z_diagonal is not None:
-            repeated = np.array(self._Z_diagonal)[:, None] * repeated
-        block = np.zeros((4 * n + 2 * size, 2 * n + inputs + 1))
-        block[:4 * n, :2 * n] = np.vstack((self._linear[:3 * n], s_rows))
-        block[4 * n:4 * n + size, 2 * n:-1] = layers._stacked
-        block[4 * n:4 * n + size, -1] = layers._bias_flat
-        block[4 * n + size:, :2 * n] = repeated
+            scale = np.array(self._Z_diagonal)
+            repeated = scale[:, None] * repeated
+            sums = np.vstack((sums, self.dt * sums * scale))
+        signals = 5 * n
+        block = np.zeros((signals + 2 * size, 2 * n + inputs + 1))
+        block[:signals, :2 * n] = np.vstack((self._linear[:3 * n], s_rows, tr.T12 @ s_rows))
+        block[signals:signals + size, 2 * n:-1] = layers._stacked
+        block[signals:signals + size, -1] = layers._bias_flat
+        block[signals + size:, :2 * n] = repeated
         self._block, self._Z_negated = block, -self.Z_inv
-        self._hidden = slice(4 * n, 4 * n + size)
-        self._repeated = slice(4 * n + size, None)
-        self._sums = np.kron(np.eye(n), np.ones(p))                  # ΞΘ = sums (ζ ∘ Θ)
+        self._signals = slice(0, signals)
+        self._hidden = slice(signals, signals + size)
+        self._repeated = slice(signals + size, None)
+        self._sums = sums
         self._T12_inv_rows = tr.T12_inv.tolist()
 
     @property
@@ -252,9 +261,10 @@ class NeuralHinfLaw(GuardedLaw):
     def evaluate(self, measurement: Measurement, theta: np.ndarray) -> NeuralEvaluation:
         """Torque and Θ̇ of Eq. (4.10) for given output weights (no state is changed)."""
         if self.float_inputs:
-            torque, rate = self._rates(self._checked(measurement)[1],
-                                       np.asarray(theta, dtype=float))
-            return NeuralEvaluation(np.array(torque), rate)
+            theta = np.asarray(theta, dtype=float)
+            torque, increment, _ = self._terms(self._checked(measurement)[1], theta)
+            return NeuralEvaluation(np.array(torque), projection(theta, increment / self.dt,
+                                                                 self.M_theta, self.delta))
         m, n = measurement, self.nominal.n
         q_err, qd_err = m.q - m.q_ref, m.qd - m.qd_ref
         s = self.transform.T11 @ q_err + self.transform.T12 @ qd_err            # Eq. (3.14)
@@ -278,24 +288,28 @@ class NeuralHinfLaw(GuardedLaw):
         return NeuralEvaluation(torque=torque,
                                 theta_rate=projection(theta, phi, self.M_theta, self.delta))
 
-    def _rates(self, values, weights: np.ndarray) -> tuple[list, np.ndarray]:
-        """τ (floats) and Θ̇ (array) of Eq. (4.10) for 3 joints: the signals of the joints
-        written out on floats, f0 by the arm's torque kernel, ζ, ΞΘ and −Z⁻¹ΞᵀT12 s from the
-        block product of :meth:`_setup_floats`; the sign of s is 0 at 0, as numpy's."""
+    def _terms(self, values, weights: np.ndarray) -> tuple[list, np.ndarray, float]:
+        """τ of Eq. (4.10) (floats), the Euler increment dt Φ with Φ = −Z⁻¹ΞᵀT12 s before the
+        projection (array), and Θᵀ(dt Φ), for 3 joints: the signals of the joints written
+        out on floats, f0 by the arm's torque kernel, ζ, ΞΘ and dt Φ from the products of
+        :meth:`_setup_floats`; the sign of s is 0 at 0, as numpy's."""
         (q1, q2, q3), (w1, w2, w3), (r1, r2, r3), (v1, v2, v3), (a1, a2, a3) = values
         e1, e2, e3, e4, e5, e6 = q1 - r1, q2 - r2, q3 - r3, w1 - v1, w2 - v2, w3 - v3
         out = self._block.dot(np.array((e1, e2, e3, e4, e5, e6, a1, a2, a3, v1, v2, v3,
                                         r1, r2, r3, w1, w2, w3, q1, q2, q3, 1.0)))
         zeta = np.tanh(out[self._hidden])
+        increment = zeta * out[self._repeated]
+        l1, l2, l3, m1, m2, m3, f1, f2, f3, s1, s2, s3, u1, u2, u3 = out[self._signals].tolist()
         if self._Z_diagonal is not None:
-            phi = zeta * out[self._repeated]
+            d1, d2, d3, c1, c2, c3 = self._sums.dot(zeta * weights).tolist()      # ΞΘ (4.9)
+            outward = u1 * c1 + u2 * c2 + u3 * c3
         else:
-            phi = self._Z_negated.dot(zeta * out[self._repeated])
-        l1, l2, l3, m1, m2, m3, f1, f2, f3, s1, s2, s3 = out[:12].tolist()
+            increment = self._Z_negated.dot(increment)
+            d1, d2, d3 = self._sums.dot(zeta * weights).tolist()
+            outward = weights.dot(increment)
         b1, b2, b3 = self.nominal.unchecked_torque(values[0], values[1],
                                                    (v1 + l1, v2 + l2, v3 + l3),
                                                    (a1 + m1, a2 + m2, a3 + m3))
-        d1, d2, d3 = self._sums.dot(zeta * weights).tolist()                     # ΞΘ (4.9)
         g1, g2, g3 = (s1 > 0) - (s1 < 0), (s2 > 0) - (s2 < 0), (s3 > 0) - (s3 < 0)
         bound = self.vsc_gain * math.sqrt(e1 * e1 + e2 * e2 + e3 * e3 + e4 * e4 + e5 * e5
                                           + e6 * e6)                              # Eq. (4.12)
@@ -303,13 +317,19 @@ class NeuralHinfLaw(GuardedLaw):
         torque = [b1 + d1 + f1 - bound * (k11 * g1 + k12 * g2 + k13 * g3),
                   b2 + d2 + f2 - bound * (k21 * g1 + k22 * g2 + k23 * g3),
                   b3 + d3 + f3 - bound * (k31 * g1 + k32 * g2 + k33 * g3)]
-        return torque, projection(weights, phi, self.M_theta, self.delta)
+        return torque, increment, outward
 
     def advance_floats(self, t: float, values) -> Advance:
-        """Torque for this sample and Θ advanced by one Euler step, kept in the region."""
-        torque, rate = self._rates(values, self._weights)
-        return Advance(torque, clip_to_ball(self._weights + self.dt * rate,
-                                            self.M_theta + self.delta))
+        """Torque for this sample and Θ advanced by one Euler step, kept in the region: with
+        the increment dt Φ and Θᵀ(dt Φ) of :meth:`_terms`, the projection (4.7) bends the
+        increment by dt (Θᵀ Θ − M_θ)(ΘᵀΦ)/(δ ΘᵀΘ) Θ at the boundary only."""
+        weights = self._weights
+        torque, increment, outward = self._terms(values, weights)
+        norm2, M_theta = weights.dot(weights), self.M_theta
+        stepped = weights + increment
+        if norm2 > M_theta and outward > 0:
+            stepped -= ((norm2 - M_theta) * outward / (self.delta * norm2)) * weights
+        return Advance(torque, clip_to_ball(stepped, M_theta + self.delta))
 
     def advance(self, t: float, measurement: Measurement) -> Advance:
         """Torque for this sample and Θ advanced by one Euler step, kept in the region."""
