@@ -36,7 +36,9 @@ def child(names: list[str], steps: int) -> None:
     import numpy as np
 
     import runtime
+    import runtime.artifact
     from runtime.laws.base import Measurement
+    runtime.artifact.MAX_SECONDS = 1e6        # the read's time limit is not for valgrind's pace
     rng = np.random.default_rng(0)
     samples = [Measurement(*(0.04 * rng.standard_normal((5, 3)))) for _ in range(10)]
     for name in names:
@@ -63,8 +65,10 @@ def counts(tree: Path, names: list[str], steps: int) -> dict[tuple[str, str], fl
         run = subprocess.run(
             ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}/cg",
              "--dump-before=time_perf_counter", sys.executable, __file__, "--child",
-             "--steps", str(steps), *names], cwd=tree, env=env, check=True,
-            capture_output=True, text=True)
+             "--steps", str(steps), *names], cwd=tree, env=env, capture_output=True,
+            text=True)
+        if run.returncode:
+            raise SystemExit(f"valgrind run in {tree} failed:\n{run.stderr[-2000:]}")
         blocks = [tuple(line.split()) for line in run.stdout.splitlines()]
         result = {}
         for i, block in enumerate(blocks):            # dump 1: start-up; 2, 4, ...: blocks
