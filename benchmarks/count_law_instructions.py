@@ -12,9 +12,12 @@ misses or the cost of each instruction, so it ranks variants of the same Python 
 well and says little about BLAS kernels of different shapes.
 
 With ``--baseline DIR`` (a tree exported from an earlier commit) the same is counted there, in
-a second valgrind run, and both are printed side by side.
+a second valgrind run, and both are printed side by side.  With ``--pieces`` it instead counts
+the parts of one ``ch3_lpv_of`` step (:func:`pieces`): where the floor of the output-feedback
+step lies in numpy and Python.
 
 Usage:  python benchmarks/count_law_instructions.py [NAME ...] [--steps N] [--baseline DIR]
+        python benchmarks/count_law_instructions.py --pieces [--steps N]
 """
 
 from __future__ import annotations
@@ -58,18 +61,79 @@ def child(names: list[str], steps: int) -> None:
             print(name, entry, flush=True)
 
 
-def counts(tree: Path, names: list[str], steps: int) -> dict[tuple[str, str], float]:
-    """Instructions per step of every (artifact, entry) block, this script run in ``tree``."""
+def pieces() -> dict:
+    """The parts of one ``ch3_lpv_of`` step on the float path, each a callable on one sample
+    inside the box, with the cost of calling an empty function and of a few bare numpy calls
+    of the sizes the step uses next to them."""
+    import itertools
+
+    import numpy as np
+
+    import runtime
+    from runtime.lpv_formulas import solve_vector
+    law = runtime.load(ROOT / "artifacts" / "ch3_lpv_of.h5", allow_unverified=True)
+    rng = np.random.default_rng(0)
+    values = tuple((0.04 * rng.standard_normal(3)).tolist() for _ in range(5))
+    q, qd, q_ref, qd_ref, qdd_ref = values
+    q_err = [a - b for a, b in zip(q, q_ref)]
+    rho = [q_err[i] for i in law._rho_list]
+    rate = [qd[i] - qd_ref[i] for i in law._rho_list]
+    y, x = [-e for e in q_err], (0.01 * rng.standard_normal(6)).tolist()
+    law.x_k = x
+    w = law._weights_point(rho)
+    wy = [1.0, *w[:2]]
+    alpha = law._alpha(rho)
+    core, weights = wy + [p * a for p in wy for a in alpha], wy + [0.1, 0.2]
+    M21 = np.eye(21) + 0.1 * rng.standard_normal((21, 21))
+    M6, b21, v6 = M21[:6, :6].copy(), rng.standard_normal(21).tolist(), np.ones(6)
+    times = itertools.count(1)
+    t_of = lambda: next(times) * law.dt   # noqa: E731
+    return {
+        "empty function call": lambda: None,
+        "step_floats": lambda: law.step_floats(t_of(), values),
+        "advance_floats": lambda: law.advance_floats(0.0, values),
+        "_solved (weights, alpha, system.solve)": lambda: law._solved(y, rho, rate),
+        "system.solve (2 products, gesv 21, output product)":
+            lambda: law.system.solve(core, weights, x, y),
+        "gesv 21 (solve_vector)": lambda: solve_vector(M21, b21),
+        "gesv 6 (solve_vector)": lambda: solve_vector(M6, v6),
+        "weights point (psi, grad psi)": lambda: law._weights_point(rho),
+        "alpha (-M0^-1 C0, quasi_lpv_block3)": lambda: law._alpha(rho),
+        "core weights (30, list comprehension)": lambda: wy + [p * a for p in wy for a in alpha],
+        "region.contains": lambda: law.region.contains(rho, rate),
+        "torque kernel": lambda: law.plant.robot.unchecked_torque(q, qd, qd_ref, qdd_ref),
+        "numpy: np.array of 5 floats": lambda: np.array(weights),
+        "numpy: 5 x 630 product": lambda: np.array(weights).dot(law.system.coeffs),
+        "numpy: 6 x 6 matrix times vector": lambda: M6.dot(v6),
+        "numpy: tolist of 9": lambda: M6[0].tolist(),
+    }
+
+
+def child_pieces(steps: int) -> None:
+    """The timed blocks of :func:`pieces` (run under valgrind)."""
+    for name, call in pieces().items():
+        for _ in range(20):
+            call()
+        time.perf_counter()
+        for _ in range(steps):
+            call()
+        time.perf_counter()
+        print(name, flush=True)
+
+
+def counts(tree: Path, names: list[str], steps: int, extra=()) -> dict[tuple[str, ...], float]:
+    """Instructions per step of every (artifact, entry) block, this script run in ``tree``
+    (``extra`` arguments for the child, e.g. ``--pieces``: the blocks are then those)."""
     with tempfile.TemporaryDirectory() as out:
         env = {**os.environ, "PYTHONPATH": str(tree), "OPENBLAS_NUM_THREADS": "1"}
         run = subprocess.run(
             ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}/cg",
              "--dump-before=time_perf_counter", sys.executable, __file__, "--child",
-             "--steps", str(steps), *names], cwd=tree, env=env, capture_output=True,
+             "--steps", str(steps), *extra, *names], cwd=tree, env=env, capture_output=True,
             text=True)
         if run.returncode:
             raise SystemExit(f"valgrind run in {tree} failed:\n{run.stderr[-2000:]}")
-        blocks = [tuple(line.split()) for line in run.stdout.splitlines()]
+        blocks = [tuple(line.split(" ", 1)) for line in run.stdout.splitlines()]
         result = {}
         for i, block in enumerate(blocks):            # dump 1: start-up; 2, 4, ...: blocks
             text = Path(out, f"cg.{2 * i + 2}").read_text()
@@ -84,10 +148,17 @@ def main():
     ap.add_argument("names", nargs="*", default=list(NAMES))
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--baseline", type=Path)
+    ap.add_argument("--pieces", action="store_true", help="the parts of a ch3_lpv_of step")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
-        child(args.names, args.steps)
+        child_pieces(args.steps) if args.pieces else child(args.names, args.steps)
+        return
+    if args.pieces:
+        print(f"instructions per call (callgrind, {args.steps} calls per block)")
+        print("| part of a ch3_lpv_of step | k instructions |\n|---|---|")
+        for block, value in counts(ROOT, [], args.steps, ["--pieces"]).items():
+            print(f"| {' '.join(block)} | {value / 1e3:.1f} |")
         return
     now = counts(ROOT, args.names, args.steps)
     base = counts(args.baseline.resolve(), args.names, args.steps) if args.baseline else {}

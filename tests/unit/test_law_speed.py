@@ -283,3 +283,37 @@ def test_computed_torque_law_of_two_links_equals_its_formula():
     want, x = plain_computed_torque(law, ms)
     assert np.abs(got - want).max() <= 1e-12 * np.abs(want).max()
     assert np.abs(np.array(law.outer.state) - x).max() <= 1e-12 * np.abs(x).max()
+
+
+@pytest.mark.parametrize("Z", ["diagonal", "full"])
+def test_neural_float_path_with_other_layers_and_Z_equals_its_formula(Z):
+    """The 3-joint float path of the neural law with random hidden layers (not the book's
+    shared ψ) and an adaptation weight Z that is diagonal with unequal entries (the network
+    sums e_k of ΘᵀΦ) or full (−Z⁻¹ by one product) against Eqs. (4.8)-(4.12) in numpy, the
+    projection and the clip acting: torques and the final Θ to 1e-12."""
+    from runtime.artifact import read_artifact
+    from runtime.laws.game import stored_design
+    from runtime.laws.neural import HiddenLayers, NeuralHinfLaw
+    from runtime.layouts import LAYOUTS
+    design = stored_design(read_artifact(ARTIFACTS / "ch4_neural.h5"), LAYOUTS["neural_hinf"])
+    rng = np.random.default_rng(17)
+    n, p = 3, 5
+    layers = HiddenLayers(rng.standard_normal((n, p, 5 * n)), rng.uniform(-1, 1, (n, p)))
+    if Z == "diagonal":
+        weight = np.diag(rng.uniform(0.5, 20.0, n * p))
+    else:
+        G = rng.standard_normal((n * p, n * p))
+        weight = G @ G.T + n * p * np.eye(n * p)
+    law = NeuralHinfLaw(design.robot, design.T0, design.R, weight, 2e-9, 1e-9, design.dt,
+                        layers=layers, vsc_gain=1.5)
+    assert law.float_inputs and (law._Z_diagonal is None) == (Z == "full")
+    ms = samples(3, 300, seed=19)
+    for m in ms:
+        m.q[:] *= 10
+        m.qd[:] *= 10
+    law.reset()
+    got = np.array([law.step(k * law.dt, m).u for k, m in enumerate(ms)])
+    want, theta = plain_neural(law, ms)
+    assert np.abs(got - want).max() <= 1e-12 * np.abs(want).max()
+    assert np.abs(law.theta - theta).max() <= 1e-12 * np.abs(theta).max()
+    assert law.theta @ law.theta > law.M_theta
