@@ -430,60 +430,6 @@ def solve_vector(M: np.ndarray, b) -> np.ndarray:
     return _solve_vector(M, b)
 
 
-def solve_symmetric6(a, b) -> list | None:
-    """x with A x = b for a symmetric 6×6 A given by its 21 upper-triangle entries ``a``
-    (row by row: A₀₀, A₀₁, …, A₀₅, A₁₁, …, A₅₅) and ``b`` (6 floats), by LDLᵀ without
-    pivoting written out on floats: for j = 0, …, 5, d_j = A_jj − Σ_{k<j} L_jk U_jk and, below
-    the diagonal, U_ij = A_ij − Σ_{k<j} L_ik U_jk, L_ij = U_ij / d_j (U_ij = L_ij d_j); then
-    L y = b, x = L⁻ᵀ D⁻¹ y.  This is the factorization of a positive definite A (the
-    Lyapunov matrix X(ρ) of Eq. 3.32); ``None`` when a pivot d_j is not positive (A not
-    positive definite, or NaN entries), for the caller to solve with pivoting instead."""
-    (a00, a01, a02, a03, a04, a05, a11, a12, a13, a14, a15, a22, a23, a24, a25, a33, a34,
-     a35, a44, a45, a55) = a
-    b0, b1, b2, b3, b4, b5 = b
-    d0 = a00
-    if not d0 > 0:
-        return None
-    L10, L20, L30, L40, L50 = a01 / d0, a02 / d0, a03 / d0, a04 / d0, a05 / d0
-    d1 = a11 - L10 * a01
-    if not d1 > 0:
-        return None
-    U21, U31, U41, U51 = a12 - L20 * a01, a13 - L30 * a01, a14 - L40 * a01, a15 - L50 * a01
-    L21, L31, L41, L51 = U21 / d1, U31 / d1, U41 / d1, U51 / d1
-    d2 = a22 - L20 * a02 - L21 * U21
-    if not d2 > 0:
-        return None
-    U32 = a23 - L30 * a02 - L31 * U21
-    U42 = a24 - L40 * a02 - L41 * U21
-    U52 = a25 - L50 * a02 - L51 * U21
-    L32, L42, L52 = U32 / d2, U42 / d2, U52 / d2
-    d3 = a33 - L30 * a03 - L31 * U31 - L32 * U32
-    if not d3 > 0:
-        return None
-    U43 = a34 - L40 * a03 - L41 * U31 - L42 * U32
-    U53 = a35 - L50 * a03 - L51 * U31 - L52 * U32
-    L43, L53 = U43 / d3, U53 / d3
-    d4 = a44 - L40 * a04 - L41 * U41 - L42 * U42 - L43 * U43
-    if not d4 > 0:
-        return None
-    U54 = a45 - L50 * a04 - L51 * U41 - L52 * U42 - L53 * U43
-    L54 = U54 / d4
-    d5 = a55 - L50 * a05 - L51 * U51 - L52 * U52 - L53 * U53 - L54 * U54
-    if not d5 > 0:
-        return None
-    y1 = b1 - L10 * b0
-    y2 = b2 - L20 * b0 - L21 * y1
-    y3 = b3 - L30 * b0 - L31 * y1 - L32 * y2
-    y4 = b4 - L40 * b0 - L41 * y1 - L42 * y2 - L43 * y3
-    y5 = b5 - L50 * b0 - L51 * y1 - L52 * y2 - L53 * y3 - L54 * y4
-    x5 = y5 / d5
-    x4 = y4 / d4 - L54 * x5
-    x3 = y3 / d3 - L43 * x4 - L53 * x5
-    x2 = y2 / d2 - L32 * x3 - L42 * x4 - L52 * x5
-    x1 = y1 / d1 - L21 * x2 - L31 * x3 - L41 * x4 - L51 * x5
-    return [b0 / d0 - L10 * x1 - L20 * x2 - L30 * x3 - L40 * x4 - L50 * x5, x1, x2, x3, x4, x5]
-
-
 def fold_matrix(constant: np.ndarray, varying) -> np.ndarray:
     """E with [1, w_1, …, w_M] = E [1, w_V] for basis values w of which those outside the
     indexes ``varying`` are the constants ``constant`` (M,): the constant ones folded into

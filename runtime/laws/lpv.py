@@ -54,8 +54,7 @@ from runtime.layout import Layout
 from runtime.layouts import LAYOUTS, LPV_STACKS
 from runtime.lpv_formulas import (ControllerHat, LPVController, TustinStep, combine, fold_matrix,
                                   of_constant_terms, of_controller_at, of_controller_point,
-                                  quasi_lpv_a, quasi_lpv_block3, sf_gain, solve_symmetric6,
-                                  solve_vector,
+                                  quasi_lpv_a, quasi_lpv_block3, sf_gain, solve_vector,
                                   state_feedback_form, tustin_step)
 from runtime.lpv_plant import ExpressionBasis, ExpressionPlant, QuasiLPVPlant
 from runtime.robots.planar_arm import PlanarArm
@@ -228,26 +227,13 @@ class LPVStateFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
         Gz, Gx = -DtD_inv @ B2.T, -DtD_inv @ DtC
         H = Gx @ XD
         H[0] += Gz
+        constant_H = not np.any(H[1:])
         return {"phi": compile_point(self.basis.functions, self.basis.names),
                 "X": self.X.reshape(self.X.shape[0], -1), "dd": dd, "B2": B2, "DtC": DtC,
                 "DtD_inv": DtD_inv, "point": phi._point,
                 "step": np.concatenate([XD.reshape(len(XD), -1), H.reshape(len(H), -1)], axis=1),
-                "symmetric": self._symmetric_step(phi.fold(), H)}
-
-    def _symmetric_step(self, fold: np.ndarray, H: np.ndarray) -> np.ndarray | None:
-        """For a 6-state plant whose stored X_i are symmetric: the coefficients, over the
-        folded weights [1, φ_V], of the 21 upper-triangle entries of X(ρ) (Eq. 3.32, row by
-        row) and of H diag(d) (H of :meth:`_constant_gain_terms`, d the state scaling), side
-        by side; else None.  X_D = T X̃ᵀ = Xᵀ diag(1/d) and X = Xᵀ, so X_D z = x is X w = x
-        with z = d ∘ w, and u = H z = H diag(d) w: :meth:`_control` solves with X by LDLᵀ
-        on floats (:func:`~runtime.lpv_formulas.solve_symmetric6`)."""
-        n = self.X.shape[-1]
-        if n != 6 or not np.array_equal(self.X, np.swapaxes(self.X, -1, -2)):
-            return None
-        X = np.tensordot(fold.T, np.concatenate([np.zeros((1, n, n)), self.X]), axes=1)
-        upper = np.triu_indices(n)
-        Hd = H * self.state_scaling
-        return np.concatenate([X[:, upper[0], upper[1]], Hd.reshape(len(Hd), -1)], axis=1)
+                "XD": XD.reshape(len(XD), -1).copy() if constant_H else None,
+                "H": H[0].copy() if constant_H else None}
 
     def _gain(self, rho: np.ndarray) -> np.ndarray:
         """F(ρ) at a checked ρ (m,): sf_gain's arithmetic with its constant terms computed at
@@ -266,22 +252,15 @@ class LPVStateFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
         """u = F(ρ) x on floats without forming F: with X̃ = T⁻¹X(ρ)T⁻¹ and B̃2 = T⁻¹B2,
         F x = −(D12ᵀD12)⁻¹ (B̃2ᵀ X̃⁻ᵀ T⁻¹x + D12ᵀC1 x) (sf_gain's formula) = G_z z + G_x x
         with X_D z = x, X_D = T X̃ᵀ; as x = X_D z, u = H z with H = G_z + G_x X_D.  X_D and H
-        are one product of the folded weights with ``step``, then one solve with a vector;
-        for 6 states and symmetric X_i (``symmetric``, :meth:`_symmetric_step`) the solve is
-        with X(ρ) itself, by LDLᵀ on floats, falling back to the solve with X_D when a pivot
-        is not positive."""
+        are one product of the folded weights with ``step``, then one solve with a vector.
+        When H does not depend on ρ (``H``; G_x X_D constant, e.g. D12ᵀC1 = 0 as in the
+        robot-derived plants) the product gives X_D alone (``XD``) and u = H z."""
         c = self._constant
-        weights = np.array([1.0, *c["point"](rho)])
-        if c["symmetric"] is not None:
-            values = weights.dot(c["symmetric"]).tolist()
-            w = solve_symmetric6(values[:21], x)
-            if w is not None:                          # X(ρ) positive definite
-                w0, w1, w2, w3, w4, w5 = w
-                rows = iter(values[21:])
-                return [h0 * w0 + h1 * w1 + h2 * w2 + h3 * w3 + h4 * w4 + h5 * w5
-                        for h0, h1, h2, h3, h4, h5 in zip(*(rows,) * 6)]
         n = len(x)
-        B = weights.dot(c["step"]).reshape(-1, n)
+        if c["H"] is not None:                 # H = G_z: D12ᵀC1 = 0, or X_D constant
+            XD = np.array([1.0, *c["point"](rho)]).dot(c["XD"]).reshape(n, n)
+            return c["H"].dot(solve_vector(XD, x)).tolist()
+        B = np.array([1.0, *c["point"](rho)]).dot(c["step"]).reshape(-1, n)
         return B[n:].dot(solve_vector(B[:n], x)).tolist()
 
     def advance_floats(self, t: float, values) -> Advance:

@@ -120,49 +120,16 @@ def test_state_feedback_control_equals_the_gain():
         assert np.abs(law.control(x, rho) - want).max() <= 1e-13 * np.abs(want).max()
 
 
-def test_solve_symmetric6_equals_numpy_solve():
-    """LDLᵀ on floats against LAPACK's LU (numpy.linalg.solve) on positive definite 6×6
-    matrices up to cond 1e4 (X(ρ) of ch3_lpv_sf has cond ≈ 57): 1e-12 of the solution."""
-    from runtime.lpv_formulas import solve_symmetric6
-    rng = np.random.default_rng(21)
-    upper = np.triu_indices(6)
-    for cond in (1.0, 60.0, 1e4):
-        for _ in range(40):
-            Q = np.linalg.qr(rng.standard_normal((6, 6)))[0]
-            A = (Q * np.geomspace(1.0, 1.0 / cond, 6)) @ Q.T * rng.uniform(0.01, 100.0)
-            A = 0.5 * (A + A.T)
-            b = rng.standard_normal(6)
-            want = np.linalg.solve(A, b)
-            got = np.array(solve_symmetric6(A[upper].tolist(), b.tolist()))
-            assert np.abs(got - want).max() <= 1e-12 * np.abs(want).max()
 
-
-def test_solve_symmetric6_refuses_a_matrix_that_is_not_positive_definite():
-    from runtime.lpv_formulas import solve_symmetric6
-    upper = np.triu_indices(6)
-    A = np.diag([1.0, 2.0, 3.0, -1.0, 5.0, 6.0]) + 0.1
-    assert solve_symmetric6(A[upper].tolist(), [1.0] * 6) is None
-    A = np.eye(6)
-    A[5, 5] = np.nan
-    assert solve_symmetric6(A[upper].tolist(), [1.0] * 6) is None
-    A[5, 5] = 0.0                                    # a zero pivot: no ZeroDivisionError
-    assert solve_symmetric6(A[upper].tolist(), [1.0] * 6) is None
-
-
-@pytest.mark.parametrize("variant", ["symmetric", "pivot", "asymmetric"])
-def test_state_feedback_solve_paths_equal_the_gain(variant):
-    """The LDLᵀ path (symmetric X_i), its fallback to the LU solve with X_D when a pivot is
-    not positive (the symmetric coefficients negated), and the LU path of stored X_i that are
-    not symmetric (one off-diagonal entry moved) against F(ρ) x of sf_gain."""
+@pytest.mark.parametrize("constant_H", [True, False])
+def test_state_feedback_control_with_and_without_a_constant_H(constant_H):
+    """The robot-derived law's H = G_z + G_x X_D does not depend on ρ (D12ᵀC1 = 0), and the
+    step forms X_D alone; the same law with that shortcut removed (the stacked [X_D; H]
+    product) gives the same u, and both equal F(ρ) x of sf_gain to 1e-13."""
     law = runtime.load(ARTIFACTS / "ch3_lpv_sf.h5")
-    assert law._constant["symmetric"] is not None
-    if variant == "pivot":
-        law._constant["symmetric"][:, :21] *= -1.0
-    elif variant == "asymmetric":
-        X = law.X.copy()
-        X[0, 0, 4] += 1e-4
-        law = type(law)(law.plant, law.basis, X, law.state_scaling, law.dt, law.region)
-        assert law._constant["symmetric"] is None
+    assert law._constant["H"] is not None
+    if not constant_H:
+        law._constant = {**law._constant, "H": None}
     rng = np.random.default_rng(5)
     for _ in range(30):
         x, rho = 0.05 * rng.standard_normal(6), rng.uniform(law.region.lower, law.region.upper)
