@@ -12,12 +12,12 @@ misses or the cost of each instruction, so it ranks variants of the same Python 
 well and says little about BLAS kernels of different shapes.
 
 With ``--baseline DIR`` (a tree exported from an earlier commit) the same is counted there, in
-a second valgrind run, and both are printed side by side.  With ``--pieces`` it instead counts
-the parts of one ``ch3_lpv_of`` step (:func:`pieces`): where the floor of the output-feedback
-step lies in numpy and Python.
+a second valgrind run, and both are printed side by side.  With ``--pieces NAME`` it instead counts
+the parts of one ``ch3_lpv_of`` or ``ch4_neural`` step (:func:`pieces`,
+:func:`neural_pieces`): where the floor of the step lies in numpy and Python.
 
 Usage:  python benchmarks/count_law_instructions.py [NAME ...] [--steps N] [--baseline DIR]
-        python benchmarks/count_law_instructions.py --pieces [--steps N]
+        python benchmarks/count_law_instructions.py --pieces {ch3_lpv_of,ch4_neural} [--steps N]
 """
 
 from __future__ import annotations
@@ -59,6 +59,38 @@ def child(names: list[str], steps: int) -> None:
                 step(k * law.dt, data[k % 10])
             time.perf_counter()
             print(name, entry, flush=True)
+
+
+def neural_pieces() -> dict:
+    """The parts of one ``ch4_neural`` step on the float path, on one sample, with Θ on the
+    boundary of the region (the projection and the clip act)."""
+    import itertools
+    import math
+
+    import numpy as np
+
+    import runtime
+    law = runtime.load(ROOT / "artifacts" / "ch4_neural.h5", allow_unverified=True)
+    rng = np.random.default_rng(0)
+    values = tuple((0.04 * rng.standard_normal(3)).tolist() for _ in range(5))
+    theta = rng.standard_normal(law.theta0.size)
+    law.commit(theta * math.sqrt((law.M_theta + law.delta) / theta.dot(theta)))
+    weights = law._weights
+    z = np.ones(law._block.shape[1])
+    times = itertools.count(1)
+    t_of = lambda: next(times) * law.dt   # noqa: E731
+    return {
+        "empty function call": lambda: None,
+        "step_floats, then Θ put back (it stays on the boundary)":
+            lambda: (law.step_floats(t_of(), values), law.commit(weights)),
+        "advance_floats": lambda: law.advance_floats(0.0, values),
+        "_terms (torque, dt Φ, ΘᵀdtΦ)": lambda: law._terms(values, weights),
+        "torque kernel": lambda: law.nominal.unchecked_torque(*values[:4]),
+        "numpy: block product (57 x 22)": lambda: law._block.dot(z),
+        "numpy: tanh of 21": lambda: np.tanh(weights),
+        "numpy: product of two 21-vectors": lambda: weights * weights,
+        "numpy: dot of two 21-vectors": lambda: weights.dot(weights),
+    }
 
 
 def pieces() -> dict:
@@ -109,9 +141,9 @@ def pieces() -> dict:
     }
 
 
-def child_pieces(steps: int) -> None:
-    """The timed blocks of :func:`pieces` (run under valgrind)."""
-    for name, call in pieces().items():
+def child_pieces(name: str, steps: int) -> None:
+    """The timed blocks of :func:`pieces` or :func:`neural_pieces` (run under valgrind)."""
+    for name, call in (neural_pieces() if name == "ch4_neural" else pieces()).items():
         for _ in range(20):
             call()
         time.perf_counter()
@@ -148,16 +180,17 @@ def main():
     ap.add_argument("names", nargs="*", default=list(NAMES))
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--baseline", type=Path)
-    ap.add_argument("--pieces", action="store_true", help="the parts of a ch3_lpv_of step")
+    ap.add_argument("--pieces", choices=("ch3_lpv_of", "ch4_neural"),
+                    help="count the parts of one step of this law instead")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
-        child_pieces(args.steps) if args.pieces else child(args.names, args.steps)
+        child_pieces(args.pieces, args.steps) if args.pieces else child(args.names, args.steps)
         return
     if args.pieces:
         print(f"instructions per call (callgrind, {args.steps} calls per block)")
-        print("| part of a ch3_lpv_of step | k instructions |\n|---|---|")
-        for block, value in counts(ROOT, [], args.steps, ["--pieces"]).items():
+        print(f"| part of a {args.pieces} step | k instructions |\n|---|---|")
+        for block, value in counts(ROOT, [], args.steps, ["--pieces", args.pieces]).items():
             print(f"| {' '.join(block)} | {value / 1e3:.1f} |")
         return
     now = counts(ROOT, args.names, args.steps)
