@@ -107,10 +107,9 @@ def pieces() -> dict:
     rng = np.random.default_rng(0)
     values = tuple((0.04 * rng.standard_normal(3)).tolist() for _ in range(5))
     q, qd, q_ref, qd_ref, qdd_ref = values
-    q_err = [a - b for a, b in zip(q, q_ref)]
-    rho = [q_err[i] for i in law._rho_list]
-    rate = [qd[i] - qd_ref[i] for i in law._rho_list]
-    y, x = [-e for e in q_err], (0.01 * rng.standard_normal(6)).tolist()
+    rho = law._rho_of([a - b for a, b in zip(q, q_ref)])
+    rate = law._rho_of([a - b for a, b in zip(qd, qd_ref)])
+    y, x = [b - a for a, b in zip(q, q_ref)], (0.01 * rng.standard_normal(6)).tolist()
     law.x_k = x
     w = law._weights_point(rho)
     wy = [1.0, *w[:2]]

@@ -40,6 +40,7 @@ state-feedback law does not read ρ̇.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from operator import add, itemgetter, sub
 from typing import Callable
 
 import numpy as np
@@ -73,6 +74,16 @@ def robot_torque(plant: QuasiLPVPlant, m: Measurement, u: np.ndarray) -> np.ndar
                                (m.qdd_ref + u).tolist()))
     return (robot.mass_matrix(m.q) @ (m.qdd_ref + u) + robot.coriolis_matrix(m.q, m.qd) @ m.qd_ref
             + robot.friction_torque(m.qd) + robot.gravity_torque(m.q))
+
+
+def picker(indexes) -> Callable[[list], tuple]:
+    """``pick(x)``: the entries of ``x`` at ``indexes`` as a tuple (an ``itemgetter``, which
+    for one index would return the entry itself)."""
+    indexes = [int(i) for i in indexes]
+    if len(indexes) == 1:
+        (i,) = indexes
+        return lambda x: (x[i],)
+    return itemgetter(*indexes)
 
 
 #: What a scheduled law may do with a sample outside its certified region.
@@ -202,7 +213,7 @@ class LPVStateFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
         self.float_inputs = (self._constant is not None and isinstance(plant, QuasiLPVPlant)
                              and hasattr(plant.robot, "unchecked_torque"))
         if self.float_inputs:
-            self._rho_list, self._rate_list = self.rho_index.tolist(), self.rate_index.tolist()
+            self._rho_of, self._rate_of = picker(self.rho_index), picker(self.rate_index)
             self._rate_known = tuple(self.rate_known.tolist())
 
     def _constant_gain_terms(self) -> dict | None:
@@ -267,16 +278,16 @@ class LPVStateFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
         """The robot-derived law on floats: x̃, ρ and the box test in floats, u by
         :meth:`_control`, τ of Eq. (3.4) by the arm's torque kernel."""
         q, qd, q_ref, qd_ref, qdd_ref = values
-        x = [a - b for a, b in zip(q, q_ref)] + [a - b for a, b in zip(qd, qd_ref)]
-        rho, clamped = [x[i] for i in self._rho_list], False
+        x = [*map(sub, q, q_ref), *map(sub, qd, qd_ref)]
+        rho, clamped = self._rho_of(x), False
         if self.region is not None:
-            rate = [x[i] for i in self._rate_list]
+            rate = self._rate_of(x)
             if not self.region.contains(rho, rate, self._rate_known):
                 admitted, _, clamped = self.region.admit(np.array(rho), np.array(rate),
                                                          self.rate_known)
                 rho = admitted.tolist()
         u = self._control(rho, x)
-        tau = self.plant.robot.unchecked_torque(q, qd, qd_ref, [a + b for a, b in zip(qdd_ref, u)])
+        tau = self.plant.robot.unchecked_torque(q, qd, qd_ref, list(map(add, qdd_ref, u)))
         return Advance(tau, status=region_status(self.region, clamped))
 
     def gain(self, rho) -> np.ndarray:
@@ -465,7 +476,7 @@ class LPVOutputFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
         if isinstance(plant, QuasiLPVPlant):
             self.inputs = tuple((name, plant.robot.n) for name in JOINT_FIELDS)
             self.rho_index = np.array(plant.rho_states)   # position errors (checked at load)
-            self._rho_list = self.rho_index.tolist()
+            self._rho_of = picker(self.rho_index)
             self.float_inputs = (self.system is not None
                                  and hasattr(plant.robot, "unchecked_torque"))
         else:
@@ -549,14 +560,14 @@ class LPVOutputFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
         """The robot-derived law on floats: y = q^d - q, ρ, ρ̇ and the box test in floats,
         (u, x_K⁺) by :meth:`_solved`, τ of Eq. (3.4) by the arm's torque kernel."""
         q, qd, q_ref, qd_ref, qdd_ref = values
-        q_err = [a - b for a, b in zip(q, q_ref)]
-        rho = [q_err[i] for i in self._rho_list]
-        rho_dot, clamped = [qd[i] - qd_ref[i] for i in self._rho_list], False
+        y = [*map(sub, q_ref, q)]
+        rho, rho_dot, clamped = self._rho_of(list(map(sub, q, q_ref))), \
+            self._rho_of(list(map(sub, qd, qd_ref))), False
         if self.region is not None and not self.region.contains(rho, rho_dot):
             admitted, rate, clamped = self.region.admit(np.array(rho), np.array(rho_dot))
             rho, rho_dot = admitted.tolist(), rate.tolist()
-        u, state = self._solved([-e for e in q_err], rho, rho_dot)
-        tau = self.plant.robot.unchecked_torque(q, qd, qd_ref, [a + b for a, b in zip(qdd_ref, u)])
+        u, state = self._solved(y, rho, rho_dot)
+        tau = self.plant.robot.unchecked_torque(q, qd, qd_ref, list(map(add, qdd_ref, u)))
         return Advance(tau, state, region_status(self.region, clamped))
 
     def advance(self, t: float, measurement: Measurement) -> Advance:
