@@ -43,6 +43,8 @@ from runtime.laws.game import (ErrorTransform, positive_definite, positive_perio
 from runtime.layouts import LAYOUTS
 from runtime.robots import PlanarArm
 
+tanh = math.tanh
+
 
 def extended_state(measurement: Measurement) -> np.ndarray:
     """x_e = [q̈^d; q̇^d; q^d; q̇; q] of Sect. 4.2, shape (5n,)."""
@@ -245,15 +247,23 @@ class NeuralHinfLaw(GuardedLaw):
         self._repeated = slice(signals + size, None)
         self._sums = sums
         self._T12_inv_rows = tr.T12_inv.tolist()
+        # The 21 weights of 3 networks of 7 neurons (the book's) written out on floats
+        # (:meth:`_advance21`) when Z is a multiple of I: Θ is then a list of floats.
+        scale = self._Z_diagonal[0] if self._Z_diagonal is not None else None
+        self._written = (self.float_inputs and p == 7 and scale is not None
+                         and all(z == scale for z in self._Z_diagonal))
+        if self._written:
+            self._written_block = np.ascontiguousarray(block[:signals + size])
+            self._rate_scale = self.dt * scale
 
     @property
     def theta(self) -> np.ndarray:
         """Θ = [θ_1; …; θ_n], shape (n p,) (a copy)."""
         return np.array(self._weights, dtype=float)
 
-    def initial_state(self) -> np.ndarray:
-        """Θ(0)."""
-        return self.theta0.copy()
+    def initial_state(self):
+        """Θ(0): a list of floats on the written-out path (:meth:`_advance21`), else an array."""
+        return self.theta0.tolist() if self._written else self.theta0.copy()
 
     def commit(self, state) -> None:
         self._weights = state
@@ -319,10 +329,68 @@ class NeuralHinfLaw(GuardedLaw):
                   b3 + d3 + f3 - bound * (k31 * g1 + k32 * g2 + k33 * g3)]
         return torque, increment, outward
 
+    def _advance21(self, values, weights: list) -> tuple[list, list]:
+        """τ of Eq. (4.10) and Θ advanced by one Euler step, projected (4.7) and kept in the
+        ball, for 3 networks of 7 neurons and Z = z I, the 21 weights written out on floats.
+        The block product gives the joint signals (as :meth:`_terms`) and the 21 hidden
+        pre-activations; with g_k = −dt (T12 s)_k / z the increment is dt Φ_j = g_k ζ_j for
+        weight j of network k, so Θᵀ(dt Φ) = Σ_k g_k (ΞΘ)_k, and the bent step is
+        Θ b + dt Φ with b = 1 − dt (ΘᵀΘ − M_θ)(ΘᵀΦ)/(δ ΘᵀΘ) at the boundary, 1 elsewhere."""
+        (q1, q2, q3), (w1, w2, w3), (r1, r2, r3), (v1, v2, v3), (a1, a2, a3) = values
+        e1, e2, e3, e4, e5, e6 = q1 - r1, q2 - r2, q3 - r3, w1 - v1, w2 - v2, w3 - v3
+        out = self._written_block.dot(np.array((e1, e2, e3, e4, e5, e6, a1, a2, a3, v1, v2,
+                                                v3, r1, r2, r3, w1, w2, w3, q1, q2, q3,
+                                                1.0))).tolist()
+        l1, l2, l3, m1, m2, m3, f1, f2, f3, s1, s2, s3, u1, u2, u3 = out[:15]
+        (z0, z1, z2, z3, z4, z5, z6, z7, z8, z9, z10, z11, z12, z13, z14, z15, z16, z17, z18,
+         z19, z20) = map(tanh, out[15:])                                           # (4.8)
+        (t0, t1, t2, t3, t4, t5, t6, t7, t8, t9, t10, t11, t12, t13, t14, t15, t16, t17, t18,
+         t19, t20) = weights
+        d1 = z0 * t0 + z1 * t1 + z2 * t2 + z3 * t3 + z4 * t4 + z5 * t5 + z6 * t6  # ΞΘ (4.9)
+        d2 = z7 * t7 + z8 * t8 + z9 * t9 + z10 * t10 + z11 * t11 + z12 * t12 + z13 * t13
+        d3 = z14 * t14 + z15 * t15 + z16 * t16 + z17 * t17 + z18 * t18 + z19 * t19 + z20 * t20
+        c = self._rate_scale
+        g1, g2, g3 = c * u1, c * u2, c * u3
+        outward = g1 * d1 + g2 * d2 + g3 * d3
+        norm2 = (t0 * t0 + t1 * t1 + t2 * t2 + t3 * t3 + t4 * t4 + t5 * t5 + t6 * t6 + t7 * t7
+                 + t8 * t8 + t9 * t9 + t10 * t10 + t11 * t11 + t12 * t12 + t13 * t13 + t14 * t14
+                 + t15 * t15 + t16 * t16 + t17 * t17 + t18 * t18 + t19 * t19 + t20 * t20)
+        M_theta, delta = self.M_theta, self.delta
+        b = 1.0 - (norm2 - M_theta) * outward / (delta * norm2) \
+            if norm2 > M_theta and outward > 0 else 1.0                              # (4.7)
+        (x0, x1, x2, x3, x4, x5, x6, x7, x8, x9, x10, x11, x12, x13, x14, x15, x16, x17, x18,
+         x19, x20) = stepped = [
+            t0 * b + g1 * z0, t1 * b + g1 * z1, t2 * b + g1 * z2, t3 * b + g1 * z3,
+            t4 * b + g1 * z4, t5 * b + g1 * z5, t6 * b + g1 * z6, t7 * b + g2 * z7,
+            t8 * b + g2 * z8, t9 * b + g2 * z9, t10 * b + g2 * z10, t11 * b + g2 * z11,
+            t12 * b + g2 * z12, t13 * b + g2 * z13, t14 * b + g3 * z14, t15 * b + g3 * z15,
+            t16 * b + g3 * z16, t17 * b + g3 * z17, t18 * b + g3 * z18, t19 * b + g3 * z19,
+            t20 * b + g3 * z20]
+        n2 = (x0 * x0 + x1 * x1 + x2 * x2 + x3 * x3 + x4 * x4 + x5 * x5 + x6 * x6 + x7 * x7
+              + x8 * x8 + x9 * x9 + x10 * x10 + x11 * x11 + x12 * x12 + x13 * x13 + x14 * x14
+              + x15 * x15 + x16 * x16 + x17 * x17 + x18 * x18 + x19 * x19 + x20 * x20)
+        radius2 = M_theta + delta
+        if n2 > radius2:                                   # the ball, as clip_to_ball
+            scale = math.sqrt(radius2 / n2)
+            stepped = [x * scale for x in stepped]
+        b1, b2, b3 = self.nominal.unchecked_torque(values[0], values[1],
+                                                   (v1 + l1, v2 + l2, v3 + l3),
+                                                   (a1 + m1, a2 + m2, a3 + m3))
+        h1, h2, h3 = (s1 > 0) - (s1 < 0), (s2 > 0) - (s2 < 0), (s3 > 0) - (s3 < 0)
+        bound = self.vsc_gain * math.sqrt(e1 * e1 + e2 * e2 + e3 * e3 + e4 * e4 + e5 * e5
+                                          + e6 * e6)                              # Eq. (4.12)
+        (k11, k12, k13), (k21, k22, k23), (k31, k32, k33) = self._T12_inv_rows
+        return [b1 + d1 + f1 - bound * (k11 * h1 + k12 * h2 + k13 * h3),
+                b2 + d2 + f2 - bound * (k21 * h1 + k22 * h2 + k23 * h3),
+                b3 + d3 + f3 - bound * (k31 * h1 + k32 * h2 + k33 * h3)], stepped
+
     def advance_floats(self, t: float, values) -> Advance:
-        """Torque for this sample and Θ advanced by one Euler step, kept in the region: with
+        """Torque for this sample and Θ advanced by one Euler step, kept in the region
+        (by :meth:`_advance21` for 3 networks of 7 neurons and Z = z I); otherwise with
         the increment dt Φ and Θᵀ(dt Φ) of :meth:`_terms`, the projection (4.7) bends the
         increment by dt (Θᵀ Θ − M_θ)(ΘᵀΦ)/(δ ΘᵀΘ) Θ at the boundary only."""
+        if self._written:
+            return Advance(*self._advance21(values, self._weights))
         weights = self._weights
         torque, increment, outward = self._terms(values, weights)
         norm2, M_theta = weights.dot(weights), self.M_theta
