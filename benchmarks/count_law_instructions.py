@@ -74,7 +74,8 @@ def neural_pieces() -> dict:
     rng = np.random.default_rng(0)
     values = tuple((0.04 * rng.standard_normal(3)).tolist() for _ in range(5))
     theta = rng.standard_normal(law.theta0.size)
-    law.commit(theta * math.sqrt((law.M_theta + law.delta) / theta.dot(theta)))
+    theta *= math.sqrt((law.M_theta + law.delta) / theta.dot(theta))
+    law.commit(theta.tolist() if law._written else theta)
     weights = law._weights
     z = np.ones(law._block.shape[1])
     times = itertools.count(1)
@@ -84,12 +85,13 @@ def neural_pieces() -> dict:
         "step_floats, then Θ put back (it stays on the boundary)":
             lambda: (law.step_floats(t_of(), values), law.commit(weights)),
         "advance_floats": lambda: law.advance_floats(0.0, values),
-        "_terms (torque, dt Φ, ΘᵀdtΦ)": lambda: law._terms(values, weights),
+        "_advance21 (the book's 21 weights on floats)": lambda: law._advance21(values, weights),
+        "_terms (the numpy path: torque, dt Φ, ΘᵀdtΦ)": lambda: law._terms(values, theta),
         "torque kernel": lambda: law.nominal.unchecked_torque(*values[:4]),
         "numpy: block product (57 x 22)": lambda: law._block.dot(z),
-        "numpy: tanh of 21": lambda: np.tanh(weights),
-        "numpy: product of two 21-vectors": lambda: weights * weights,
-        "numpy: dot of two 21-vectors": lambda: weights.dot(weights),
+        "numpy: tanh of 21": lambda: np.tanh(theta),
+        "numpy: product of two 21-vectors": lambda: theta * theta,
+        "numpy: dot of two 21-vectors": lambda: theta.dot(theta),
     }
 
 
