@@ -138,3 +138,10 @@ def test_state_feedback_control_with_and_without_a_constant_H(constant_H):
                     law.state_scaling)[0]
         want = F @ x
         assert np.abs(law.control(x, rho) - want).max() <= 1e-13 * np.abs(want).max()
+
+
+def test_picker_gives_tuples_for_one_index_and_several():
+    from runtime.laws.lpv import picker
+    x = [0.5, -1.0, 2.0, 4.0]
+    assert picker(np.array([2]))(x) == (2.0,)
+    assert picker([3, 0])(x) == (4.0, 0.5)
