@@ -211,19 +211,19 @@ def quasi_lpv_block3(k: Constants3, q, qd, sin=math.sin, cos=math.cos) -> list[f
     of M0⁻¹C0 by one LDLᵀ factorization of M0 (that of ``planar_kernels.solve3``).
     ``q``, ``qd`` are sequences of three floats.
     """
-    q2, q3 = q[1], q[2]
+    D11, D22, D33, D12, D13, D23 = k[:6]
+    _, q2, q3 = q
+    w1, v2, v3 = qd
     q23 = q2 + q3
-    K12, K13, K23 = k.D12 * cos(q2), k.D13 * cos(q23), k.D23 * cos(q3)
-    M33 = k.D33
-    M23 = K23 + M33
-    M22 = k.D22 + 2.0 * K23 + M33
+    K12, K13, K23 = D12 * cos(q2), D13 * cos(q23), D23 * cos(q3)
+    M23 = K23 + D33
+    M22 = D22 + 2.0 * K23 + D33
     M13 = K13 + M23
     M12 = K12 + K13 + M22
-    M11 = k.D11 + 2.0 * K12 + 2.0 * K13 + M22
-    P12, P13, P23 = k.D12 * sin(q2), k.D13 * sin(q23), k.D23 * sin(q3)
-    w1 = qd[0]
-    w2 = w1 + qd[1]
-    w3 = w2 + qd[2]
+    M11 = D11 + 2.0 * K12 + 2.0 * K13 + M22
+    P12, P13, P23 = D12 * sin(q2), D13 * sin(q23), D23 * sin(q3)
+    w2 = w1 + v2
+    w3 = w2 + v3
     a12, a13, a21, a23, a31, a32 = -P12 * w2, -P13 * w3, P12 * w1, -P23 * w3, P13 * w1, P23 * w2
     c31, c32 = a31 + a32, a32                                   # row 3 of C0 (c33 = 0)
     c21, c22, c23 = a21 + a23 + c31, a23 + c32, a23             # rows 2 and 3 summed
@@ -232,14 +232,19 @@ def quasi_lpv_block3(k: Constants3, q, qd, sin=math.sin, cos=math.cos) -> list[f
     d2 = M22 - l21 * M12
     u32 = M23 - l31 * M12
     l32 = u32 / d2
-    d3 = M33 - l31 * M13 - l32 * u32
-    out = [0.0] * 9
-    for j, (r1, r2, r3) in enumerate(((c11, c21, c31), (c12, c22, c32), (c13, c23, 0.0))):
-        y2 = r2 - l21 * r1
-        x3 = (r3 - l31 * r1 - l32 * y2) / d3
-        x2 = y2 / d2 - l32 * x3
-        out[j], out[3 + j], out[6 + j] = -(r1 / M11 - l21 * x2 - l31 * x3), -x2, -x3
-    return out
+    d3 = D33 - l31 * M13 - l32 * u32
+    y2 = c21 - l21 * c11                                        # column 1: r = (c11, c21, c31)
+    x3 = (c31 - l31 * c11 - l32 * y2) / d3
+    x2 = y2 / d2 - l32 * x3
+    o11, o21, o31 = -(c11 / M11 - l21 * x2 - l31 * x3), -x2, -x3
+    y2 = c22 - l21 * c12                                        # column 2: (c12, c22, c32)
+    x3 = (c32 - l31 * c12 - l32 * y2) / d3
+    x2 = y2 / d2 - l32 * x3
+    o12, o22, o32 = -(c12 / M11 - l21 * x2 - l31 * x3), -x2, -x3
+    y2 = c23 - l21 * c13                                        # column 3: (c13, c23, 0)
+    x3 = (-l31 * c13 - l32 * y2) / d3
+    x2 = y2 / d2 - l32 * x3
+    return [o11, o12, -(c13 / M11 - l21 * x2 - l31 * x3), o21, o22, -x2, o31, o32, -x3]
 
 
 def state_feedback_form(p: dict) -> dict:
