@@ -116,7 +116,7 @@ def pieces() -> dict:
     w = law._weights_point(rho)
     wy = [1.0, *w[:2]]
     alpha = law._alpha(rho)
-    core, weights = wy + [p * a for p in wy for a in alpha], wy + [0.1, 0.2]
+    weights = wy + [0.1, 0.2] + [p * a for p in wy for a in alpha]
     M21 = np.eye(21) + 0.1 * rng.standard_normal((21, 21))
     M6, b21, v6 = M21[:6, :6].copy(), rng.standard_normal(21).tolist(), np.ones(6)
     times = itertools.count(1)
@@ -126,8 +126,8 @@ def pieces() -> dict:
         "step_floats": lambda: law.step_floats(t_of(), values),
         "advance_floats": lambda: law.advance_floats(0.0, values),
         "_solved (weights, alpha, system.solve)": lambda: law._solved(y, rho, rate),
-        "system.solve (2 products, gesv 21, output product)":
-            lambda: law.system.solve(core, weights, x, y),
+        "system.solve (product, gesv 21, output product)":
+            lambda: law.system.solve(weights, x, y),
         "gesv 21 (solve_vector)": lambda: solve_vector(M21, b21),
         "gesv 6 (solve_vector)": lambda: solve_vector(M6, v6),
         "weights point (psi, grad psi)": lambda: law._weights_point(rho),
@@ -135,8 +135,8 @@ def pieces() -> dict:
         "core weights (30, list comprehension)": lambda: wy + [p * a for p in wy for a in alpha],
         "region.contains": lambda: law.region.contains(rho, rate),
         "torque kernel": lambda: law.plant.robot.unchecked_torque(q, qd, qd_ref, qdd_ref),
-        "numpy: np.array of 5 floats": lambda: np.array(weights),
-        "numpy: 5 x 630 product": lambda: np.array(weights).dot(law.system.coeffs),
+        "numpy: np.array of the 32 weights": lambda: np.array(weights),
+        "numpy: 32 x 630 product": lambda: np.array(weights).dot(law.system.coeffs),
         "numpy: 6 x 6 matrix times vector": lambda: M6.dot(v6),
         "numpy: tolist of 9": lambda: M6[0].tolist(),
     }

@@ -477,35 +477,31 @@ class TustinStep:
     the weights — the products w_x ⊗ w_y of the folded weights of X and Y
     (:func:`fold_matrix`), their products with the varying entries α of A(ρ), α itself, and
     ψ̇_i = ∂ψ_i/∂ρ · ρ̇ of the varying ψ_i — and only core' depends on α: :meth:`solve`
-    forms the matrix but core', and the output matrix, by one product of [w_x ⊗ w_y, ψ̇]
-    with ``coeffs``, and core' by one product of [w_x ⊗ w_y, w_x ⊗ w_y ⊗ α] with
-    ``core_coeffs`` (α alone, in -Aᵀ of (3.42), rides on the first pair, whose weight is 1).
+    forms the matrix and the output matrix by one product of the weights
+    [w_x ⊗ w_y, ψ̇, w_x ⊗ w_y ⊗ α] with ``coeffs`` (α alone, in -Aᵀ of (3.42), rides on the
+    first pair, whose weight is 1; the last weights enter core' only).
 
     Attributes
     ----------
     coeffs : ndarray, shape (len(weights), N² + (n + nu) N)
-        The system's matrix (N = 3n + ny) with zeros at core', then the output matrix,
-        row-major; the first weight is 1 (that of the constant basis functions).
-    core_coeffs : ndarray, shape (len(core weights), n²)
+        The system's matrix (N = 3n + ny), then the output matrix, row-major; the first
+        weight is 1 (that of the constant basis functions).
     n, ny, nu : int
         Controller states, measurements, inputs.
     """
 
     coeffs: np.ndarray
-    core_coeffs: np.ndarray
     n: int
     ny: int
     nu: int
 
-    def solve(self, core_weights, weights, x: list, y: list) -> tuple[list, list]:
-        """(u, x⁺) as lists of floats from the two weight sequences (class docstring) and
-        x, y (sequences of floats)."""
+    def solve(self, weights, x: list, y: list) -> tuple[list, list]:
+        """(u, x⁺) as lists of floats from the weights (class docstring) and x, y (sequences
+        of floats)."""
         n = self.n
         N = 3 * n + self.ny
         out = np.array(weights).dot(self.coeffs)
-        M = out[:N * N].reshape(N, N)
-        M[n:2 * n, n:2 * n] = np.array(core_weights).dot(self.core_coeffs).reshape(n, n)
-        sol = solve_vector(M, [*x, *[0.0] * (2 * n), *y])
+        sol = solve_vector(out[:N * N].reshape(N, N), [*x, *[0.0] * (2 * n), *y])
         res = out[N * N:].reshape(n + self.nu, N).dot(sol).tolist()
         return res[n:], [a + b for a, b in zip(x, res[:n])]
 
@@ -514,8 +510,8 @@ def tustin_step(terms: OFConstantTerms, Ex: np.ndarray, Ey: np.ndarray, y_varyin
                 a_constant: np.ndarray, a_entries, dt: float) -> TustinStep:
     """The :class:`TustinStep` of :func:`of_constant_terms`'s controller at period ``dt``.
 
-    The core weights are [w_x ⊗ w_y (row-major), for each pair the α of ``a_entries``
-    times the pair's weight]; the other weights [w_x ⊗ w_y, ψ̇ of ``y_varying``].
+    The weights are [w_x ⊗ w_y (row-major), ψ̇ of ``y_varying``, for each pair the α of
+    ``a_entries`` times the pair's weight].
 
     Parameters
     ----------
@@ -582,11 +578,10 @@ def tustin_step(terms: OFConstantTerms, Ex: np.ndarray, Ey: np.ndarray, y_varyin
         B, O = blank()
         put(B, 2 * n, v, terms.Y[i].reshape(n, n))
         pairs.append((B, O))
-    K = np.stack([B for B, _ in pairs])
-    P = len(xs) * len(ys)                       # the pair weights, then the rates
-    core_coeffs = np.concatenate([K[:P, n:2 * n, v:v + n].reshape(P, n * n),
-                                  np.reshape(cores, (len(cores), n * n))])
-    K[:, n:2 * n, v:v + n] = 0.0
-    coeffs = np.concatenate([K.reshape(len(K), -1), np.stack([O.ravel() for _, O in pairs])],
-                            axis=1)
-    return TustinStep(coeffs, core_coeffs, n, ny, nu)
+    for core in cores:                          # the pairs' α weights: core' only
+        B, O = blank()
+        put(B, n, v, core)
+        pairs.append((B, O))
+    coeffs = np.concatenate([np.stack([B.ravel() for B, _ in pairs]),
+                             np.stack([O.ravel() for _, O in pairs])], axis=1)
+    return TustinStep(coeffs, n, ny, nu)

@@ -531,7 +531,7 @@ class LPVOutputFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
         alpha = self._alpha(rho)
         pairs = [a * b for a in wx for b in wy]
         x = self.x_k
-        return self.system.solve(pairs + [p * a for p in pairs for a in alpha], pairs + rates,
+        return self.system.solve(pairs + rates + [p * a for p in pairs for a in alpha],
                                  x if type(x) is list else x.tolist(), y)
 
     def update(self, y: np.ndarray, rho, rho_dot) -> Advance:
