@@ -116,7 +116,8 @@ def pieces() -> dict:
     w = law._weights_point(rho)
     wy = [1.0, *w[:2]]
     alpha = law._alpha(rho)
-    weights = wy + [0.1, 0.2] + [p * a for p in wy for a in alpha]
+    rates = [0.1] * (len(law.system.coeffs) - len(wy) * (1 + len(alpha)))
+    weights = wy + rates + [p * a for p in wy for a in alpha]
     M21 = np.eye(21) + 0.1 * rng.standard_normal((21, 21))
     M6, b21, v6 = M21[:6, :6].copy(), rng.standard_normal(21).tolist(), np.ones(6)
     times = itertools.count(1)

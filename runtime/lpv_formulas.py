@@ -507,10 +507,11 @@ class TustinStep:
 
 
 def tustin_step(terms: OFConstantTerms, Ex: np.ndarray, Ey: np.ndarray, y_varying,
-                a_constant: np.ndarray, a_entries, dt: float) -> TustinStep:
+                a_constant: np.ndarray, a_entries, dt: float, parameters: int = 1) -> TustinStep:
     """The :class:`TustinStep` of :func:`of_constant_terms`'s controller at period ``dt``.
 
-    The weights are [w_x ⊗ w_y (row-major), ψ̇ of ``y_varying``, for each pair the α of
+    The weights are [w_x ⊗ w_y (row-major), the terms ∂ψ_i/∂ρ_j ρ̇_j of ψ̇_i for the i of
+    ``y_varying`` and j = 1, …, ``parameters`` (row-major), for each pair the α of
     ``a_entries`` times the pair's weight].
 
     Parameters
@@ -526,6 +527,8 @@ def tustin_step(terms: OFConstantTerms, Ex: np.ndarray, Ey: np.ndarray, y_varyin
         The entries of A(ρ) that vary (their values α are weights, in this order).
     dt : float
         Control period h (s).
+    parameters : int, optional
+        The number m of scheduling parameters (of terms of each ψ̇_i).
     """
     xs, ys = _folded(terms.x, Ex), _folded(terms.y, Ey)
     n = a_constant.shape[0]
@@ -574,10 +577,10 @@ def tustin_step(terms: OFConstantTerms, Ex: np.ndarray, Ey: np.ndarray, y_varyin
     if not hat:                                 # -As ᵀ of Â_K (3.42), on pair (0, 0)'s α
         for e, (k, l) in enumerate(a_entries):  # (its weight w_x0 w_y0 is 1)
             cores[e][l, k] -= scale[k, l]
-    for i in y_varying:                         # Ẏ = Σ ψ̇_i Y_i
+    for i in y_varying:                         # Ẏ = Σ_i Σ_j (∂ψ_i/∂ρ_j ρ̇_j) Y_i
         B, O = blank()
         put(B, 2 * n, v, terms.Y[i].reshape(n, n))
-        pairs.append((B, O))
+        pairs.extend([(B, O)] * parameters)
     for core in cores:                          # the pairs' α weights: core' only
         B, O = blank()
         put(B, n, v, core)

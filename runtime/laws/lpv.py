@@ -494,7 +494,7 @@ class LPVOutputFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
         self._sizes = (len(phi._index), len(psi._index))
         self._alpha = a.values
         return tustin_step(self.terms, phi.fold(), psi.fold(), psi._index, a.constant,
-                           a.entries, self.dt)
+                           a.entries, self.dt, self.m)
 
     def initial_state(self) -> np.ndarray:
         """x_K = 0."""
@@ -526,8 +526,7 @@ class LPVOutputFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
         values = self._weights_point(rho)
         px, py = self._sizes
         wx, wy = [1.0, *values[:px]], [1.0, *values[px:px + py]]
-        grads, m = values[px + py:], self.m
-        rates = [sum([g * r for g, r in zip(grads[i * m:(i + 1) * m], rho_dot)]) for i in range(py)]
+        rates = [g * r for g, r in zip(values[px + py:], rho_dot * py)]     # ∂ψ_i/∂ρ_j ρ̇_j
         alpha = self._alpha(rho)
         pairs = [a * b for a in wx for b in wy]
         x = self.x_k
