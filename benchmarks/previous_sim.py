@@ -181,6 +181,7 @@ def previous_law(law):
         old = copy.copy(law)
         old.float_inputs = False
         if type(law) is NeuralHinfLaw:
+            old._written = False                 # Θ an array, as then
             old.advance = lambda t, m, old=old: _previous_neural_advance(old, m)
         old.reset()
         return old

@@ -270,8 +270,8 @@ class NeuralHinfLaw(GuardedLaw):
 
     def evaluate(self, measurement: Measurement, theta: np.ndarray) -> NeuralEvaluation:
         """Torque and Θ̇ of Eq. (4.10) for given output weights (no state is changed)."""
+        theta = np.asarray(theta, dtype=float)
         if self.float_inputs:
-            theta = np.asarray(theta, dtype=float)
             torque, increment, _ = self._terms(self._checked(measurement)[1], theta)
             return NeuralEvaluation(np.array(torque), projection(theta, increment / self.dt,
                                                                  self.M_theta, self.delta))
