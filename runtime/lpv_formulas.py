@@ -211,19 +211,19 @@ def quasi_lpv_block3(k: Constants3, q, qd, sin=math.sin, cos=math.cos) -> list[f
     of M0⁻¹C0 by one LDLᵀ factorization of M0 (that of ``planar_kernels.solve3``).
     ``q``, ``qd`` are sequences of three floats.
     """
-    q2, q3 = q[1], q[2]
+    D11, D22, D33, D12, D13, D23 = k[:6]
+    _, q2, q3 = q
+    w1, v2, v3 = qd
     q23 = q2 + q3
-    K12, K13, K23 = k.D12 * cos(q2), k.D13 * cos(q23), k.D23 * cos(q3)
-    M33 = k.D33
-    M23 = K23 + M33
-    M22 = k.D22 + 2.0 * K23 + M33
+    K12, K13, K23 = D12 * cos(q2), D13 * cos(q23), D23 * cos(q3)
+    M23 = K23 + D33
+    M22 = D22 + 2.0 * K23 + D33
     M13 = K13 + M23
     M12 = K12 + K13 + M22
-    M11 = k.D11 + 2.0 * K12 + 2.0 * K13 + M22
-    P12, P13, P23 = k.D12 * sin(q2), k.D13 * sin(q23), k.D23 * sin(q3)
-    w1 = qd[0]
-    w2 = w1 + qd[1]
-    w3 = w2 + qd[2]
+    M11 = D11 + 2.0 * K12 + 2.0 * K13 + M22
+    P12, P13, P23 = D12 * sin(q2), D13 * sin(q23), D23 * sin(q3)
+    w2 = w1 + v2
+    w3 = w2 + v3
     a12, a13, a21, a23, a31, a32 = -P12 * w2, -P13 * w3, P12 * w1, -P23 * w3, P13 * w1, P23 * w2
     c31, c32 = a31 + a32, a32                                   # row 3 of C0 (c33 = 0)
     c21, c22, c23 = a21 + a23 + c31, a23 + c32, a23             # rows 2 and 3 summed
@@ -232,14 +232,19 @@ def quasi_lpv_block3(k: Constants3, q, qd, sin=math.sin, cos=math.cos) -> list[f
     d2 = M22 - l21 * M12
     u32 = M23 - l31 * M12
     l32 = u32 / d2
-    d3 = M33 - l31 * M13 - l32 * u32
-    out = [0.0] * 9
-    for j, (r1, r2, r3) in enumerate(((c11, c21, c31), (c12, c22, c32), (c13, c23, 0.0))):
-        y2 = r2 - l21 * r1
-        x3 = (r3 - l31 * r1 - l32 * y2) / d3
-        x2 = y2 / d2 - l32 * x3
-        out[j], out[3 + j], out[6 + j] = -(r1 / M11 - l21 * x2 - l31 * x3), -x2, -x3
-    return out
+    d3 = D33 - l31 * M13 - l32 * u32
+    y2 = c21 - l21 * c11                                        # column 1: r = (c11, c21, c31)
+    x3 = (c31 - l31 * c11 - l32 * y2) / d3
+    x2 = y2 / d2 - l32 * x3
+    o11, o21, o31 = -(c11 / M11 - l21 * x2 - l31 * x3), -x2, -x3
+    y2 = c22 - l21 * c12                                        # column 2: (c12, c22, c32)
+    x3 = (c32 - l31 * c12 - l32 * y2) / d3
+    x2 = y2 / d2 - l32 * x3
+    o12, o22, o32 = -(c12 / M11 - l21 * x2 - l31 * x3), -x2, -x3
+    y2 = c23 - l21 * c13                                        # column 3: (c13, c23, 0)
+    x3 = (-l31 * c13 - l32 * y2) / d3
+    x2 = y2 / d2 - l32 * x3
+    return [o11, o12, -(c13 / M11 - l21 * x2 - l31 * x3), o21, o22, -x2, o31, o32, -x3]
 
 
 def state_feedback_form(p: dict) -> dict:
@@ -472,45 +477,42 @@ class TustinStep:
     the weights — the products w_x ⊗ w_y of the folded weights of X and Y
     (:func:`fold_matrix`), their products with the varying entries α of A(ρ), α itself, and
     ψ̇_i = ∂ψ_i/∂ρ · ρ̇ of the varying ψ_i — and only core' depends on α: :meth:`solve`
-    forms the matrix but core', and the output matrix, by one product of [w_x ⊗ w_y, ψ̇]
-    with ``coeffs``, and core' by one product of [w_x ⊗ w_y, w_x ⊗ w_y ⊗ α] with
-    ``core_coeffs`` (α alone, in -Aᵀ of (3.42), rides on the first pair, whose weight is 1).
+    forms the matrix and the output matrix by one product of the weights
+    [w_x ⊗ w_y, ψ̇, w_x ⊗ w_y ⊗ α] with ``coeffs`` (α alone, in -Aᵀ of (3.42), rides on the
+    first pair, whose weight is 1; the last weights enter core' only).
 
     Attributes
     ----------
     coeffs : ndarray, shape (len(weights), N² + (n + nu) N)
-        The system's matrix (N = 3n + ny) with zeros at core', then the output matrix,
-        row-major; the first weight is 1 (that of the constant basis functions).
-    core_coeffs : ndarray, shape (len(core weights), n²)
+        The system's matrix (N = 3n + ny), then the output matrix, row-major; the first
+        weight is 1 (that of the constant basis functions).
     n, ny, nu : int
         Controller states, measurements, inputs.
     """
 
     coeffs: np.ndarray
-    core_coeffs: np.ndarray
     n: int
     ny: int
     nu: int
 
-    def solve(self, core_weights, weights, x: list, y: list) -> tuple[list, list]:
-        """(u, x⁺) as lists of floats from the two weight sequences (class docstring) and
-        x, y (sequences of floats)."""
+    def solve(self, weights, x: list, y: list) -> tuple[list, list]:
+        """(u, x⁺) as lists of floats from the weights (class docstring) and x, y (sequences
+        of floats)."""
         n = self.n
         N = 3 * n + self.ny
         out = np.array(weights).dot(self.coeffs)
-        M = out[:N * N].reshape(N, N)
-        M[n:2 * n, n:2 * n] = np.array(core_weights).dot(self.core_coeffs).reshape(n, n)
-        sol = solve_vector(M, [*x, *[0.0] * (2 * n), *y])
+        sol = solve_vector(out[:N * N].reshape(N, N), [*x, *[0.0] * (2 * n), *y])
         res = out[N * N:].reshape(n + self.nu, N).dot(sol).tolist()
         return res[n:], [a + b for a, b in zip(x, res[:n])]
 
 
 def tustin_step(terms: OFConstantTerms, Ex: np.ndarray, Ey: np.ndarray, y_varying,
-                a_constant: np.ndarray, a_entries, dt: float) -> TustinStep:
+                a_constant: np.ndarray, a_entries, dt: float, parameters: int = 1) -> TustinStep:
     """The :class:`TustinStep` of :func:`of_constant_terms`'s controller at period ``dt``.
 
-    The core weights are [w_x ⊗ w_y (row-major), for each pair the α of ``a_entries``
-    times the pair's weight]; the other weights [w_x ⊗ w_y, ψ̇ of ``y_varying``].
+    The weights are [w_x ⊗ w_y (row-major), the terms ∂ψ_i/∂ρ_j ρ̇_j of ψ̇_i for the i of
+    ``y_varying`` and j = 1, …, ``parameters`` (row-major), for each pair the α of
+    ``a_entries`` times the pair's weight].
 
     Parameters
     ----------
@@ -525,6 +527,8 @@ def tustin_step(terms: OFConstantTerms, Ex: np.ndarray, Ey: np.ndarray, y_varyin
         The entries of A(ρ) that vary (their values α are weights, in this order).
     dt : float
         Control period h (s).
+    parameters : int, optional
+        The number m of scheduling parameters (of terms of each ψ̇_i).
     """
     xs, ys = _folded(terms.x, Ex), _folded(terms.y, Ey)
     n = a_constant.shape[0]
@@ -573,15 +577,14 @@ def tustin_step(terms: OFConstantTerms, Ex: np.ndarray, Ey: np.ndarray, y_varyin
     if not hat:                                 # -As ᵀ of Â_K (3.42), on pair (0, 0)'s α
         for e, (k, l) in enumerate(a_entries):  # (its weight w_x0 w_y0 is 1)
             cores[e][l, k] -= scale[k, l]
-    for i in y_varying:                         # Ẏ = Σ ψ̇_i Y_i
+    for i in y_varying:                         # Ẏ = Σ_i Σ_j (∂ψ_i/∂ρ_j ρ̇_j) Y_i
         B, O = blank()
         put(B, 2 * n, v, terms.Y[i].reshape(n, n))
+        pairs.extend([(B, O)] * parameters)
+    for core in cores:                          # the pairs' α weights: core' only
+        B, O = blank()
+        put(B, n, v, core)
         pairs.append((B, O))
-    K = np.stack([B for B, _ in pairs])
-    P = len(xs) * len(ys)                       # the pair weights, then the rates
-    core_coeffs = np.concatenate([K[:P, n:2 * n, v:v + n].reshape(P, n * n),
-                                  np.reshape(cores, (len(cores), n * n))])
-    K[:, n:2 * n, v:v + n] = 0.0
-    coeffs = np.concatenate([K.reshape(len(K), -1), np.stack([O.ravel() for _, O in pairs])],
-                            axis=1)
-    return TustinStep(coeffs, core_coeffs, n, ny, nu)
+    coeffs = np.concatenate([np.stack([B.ravel() for B, _ in pairs]),
+                             np.stack([O.ravel() for _, O in pairs])], axis=1)
+    return TustinStep(coeffs, n, ny, nu)

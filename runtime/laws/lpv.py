@@ -40,6 +40,7 @@ state-feedback law does not read ρ̇.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from operator import add, itemgetter, sub
 from typing import Callable
 
 import numpy as np
@@ -73,6 +74,16 @@ def robot_torque(plant: QuasiLPVPlant, m: Measurement, u: np.ndarray) -> np.ndar
                                (m.qdd_ref + u).tolist()))
     return (robot.mass_matrix(m.q) @ (m.qdd_ref + u) + robot.coriolis_matrix(m.q, m.qd) @ m.qd_ref
             + robot.friction_torque(m.qd) + robot.gravity_torque(m.q))
+
+
+def picker(indexes) -> Callable[[list], tuple]:
+    """``pick(x)``: the entries of ``x`` at ``indexes`` as a tuple (an ``itemgetter``, which
+    for one index would return the entry itself)."""
+    indexes = [int(i) for i in indexes]
+    if len(indexes) == 1:
+        (i,) = indexes
+        return lambda x: (x[i],)
+    return itemgetter(*indexes)
 
 
 #: What a scheduled law may do with a sample outside its certified region.
@@ -202,7 +213,7 @@ class LPVStateFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
         self.float_inputs = (self._constant is not None and isinstance(plant, QuasiLPVPlant)
                              and hasattr(plant.robot, "unchecked_torque"))
         if self.float_inputs:
-            self._rho_list, self._rate_list = self.rho_index.tolist(), self.rate_index.tolist()
+            self._rho_of, self._rate_of = picker(self.rho_index), picker(self.rate_index)
             self._rate_known = tuple(self.rate_known.tolist())
 
     def _constant_gain_terms(self) -> dict | None:
@@ -227,10 +238,13 @@ class LPVStateFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
         Gz, Gx = -DtD_inv @ B2.T, -DtD_inv @ DtC
         H = Gx @ XD
         H[0] += Gz
+        constant_H = not np.any(H[1:])
         return {"phi": compile_point(self.basis.functions, self.basis.names),
                 "X": self.X.reshape(self.X.shape[0], -1), "dd": dd, "B2": B2, "DtC": DtC,
                 "DtD_inv": DtD_inv, "point": phi._point,
-                "step": np.concatenate([XD.reshape(len(XD), -1), H.reshape(len(H), -1)], axis=1)}
+                "step": np.concatenate([XD.reshape(len(XD), -1), H.reshape(len(H), -1)], axis=1),
+                "XD": XD.reshape(len(XD), -1).copy() if constant_H else None,
+                "H": H[0].copy() if constant_H else None}
 
     def _gain(self, rho: np.ndarray) -> np.ndarray:
         """F(ρ) at a checked ρ (m,): sf_gain's arithmetic with its constant terms computed at
@@ -249,9 +263,14 @@ class LPVStateFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
         """u = F(ρ) x on floats without forming F: with X̃ = T⁻¹X(ρ)T⁻¹ and B̃2 = T⁻¹B2,
         F x = −(D12ᵀD12)⁻¹ (B̃2ᵀ X̃⁻ᵀ T⁻¹x + D12ᵀC1 x) (sf_gain's formula) = G_z z + G_x x
         with X_D z = x, X_D = T X̃ᵀ; as x = X_D z, u = H z with H = G_z + G_x X_D.  X_D and H
-        are one product of the folded weights with ``step``, then one solve with a vector."""
+        are one product of the folded weights with ``step``, then one solve with a vector.
+        When H does not depend on ρ (``H``; G_x X_D constant, e.g. D12ᵀC1 = 0 as in the
+        robot-derived plants) the product gives X_D alone (``XD``) and u = H z."""
         c = self._constant
         n = len(x)
+        if c["H"] is not None:                 # H = G_z: D12ᵀC1 = 0, or X_D constant
+            XD = np.array([1.0, *c["point"](rho)]).dot(c["XD"]).reshape(n, n)
+            return c["H"].dot(solve_vector(XD, x)).tolist()
         B = np.array([1.0, *c["point"](rho)]).dot(c["step"]).reshape(-1, n)
         return B[n:].dot(solve_vector(B[:n], x)).tolist()
 
@@ -259,16 +278,16 @@ class LPVStateFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
         """The robot-derived law on floats: x̃, ρ and the box test in floats, u by
         :meth:`_control`, τ of Eq. (3.4) by the arm's torque kernel."""
         q, qd, q_ref, qd_ref, qdd_ref = values
-        x = [a - b for a, b in zip(q, q_ref)] + [a - b for a, b in zip(qd, qd_ref)]
-        rho, clamped = [x[i] for i in self._rho_list], False
+        x = [*map(sub, q, q_ref), *map(sub, qd, qd_ref)]
+        rho, clamped = self._rho_of(x), False
         if self.region is not None:
-            rate = [x[i] for i in self._rate_list]
+            rate = self._rate_of(x)
             if not self.region.contains(rho, rate, self._rate_known):
                 admitted, _, clamped = self.region.admit(np.array(rho), np.array(rate),
                                                          self.rate_known)
                 rho = admitted.tolist()
         u = self._control(rho, x)
-        tau = self.plant.robot.unchecked_torque(q, qd, qd_ref, [a + b for a, b in zip(qdd_ref, u)])
+        tau = self.plant.robot.unchecked_torque(q, qd, qd_ref, list(map(add, qdd_ref, u)))
         return Advance(tau, status=region_status(self.region, clamped))
 
     def gain(self, rho) -> np.ndarray:
@@ -457,7 +476,7 @@ class LPVOutputFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
         if isinstance(plant, QuasiLPVPlant):
             self.inputs = tuple((name, plant.robot.n) for name in JOINT_FIELDS)
             self.rho_index = np.array(plant.rho_states)   # position errors (checked at load)
-            self._rho_list = self.rho_index.tolist()
+            self._rho_of = picker(self.rho_index)
             self.float_inputs = (self.system is not None
                                  and hasattr(plant.robot, "unchecked_torque"))
         else:
@@ -475,7 +494,7 @@ class LPVOutputFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
         self._sizes = (len(phi._index), len(psi._index))
         self._alpha = a.values
         return tustin_step(self.terms, phi.fold(), psi.fold(), psi._index, a.constant,
-                           a.entries, self.dt)
+                           a.entries, self.dt, self.m)
 
     def initial_state(self) -> np.ndarray:
         """x_K = 0."""
@@ -507,12 +526,11 @@ class LPVOutputFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
         values = self._weights_point(rho)
         px, py = self._sizes
         wx, wy = [1.0, *values[:px]], [1.0, *values[px:px + py]]
-        grads, m = values[px + py:], self.m
-        rates = [sum([g * r for g, r in zip(grads[i * m:(i + 1) * m], rho_dot)]) for i in range(py)]
+        rates = [g * r for g, r in zip(values[px + py:], rho_dot * py)]     # ∂ψ_i/∂ρ_j ρ̇_j
         alpha = self._alpha(rho)
         pairs = [a * b for a in wx for b in wy]
         x = self.x_k
-        return self.system.solve(pairs + [p * a for p in pairs for a in alpha], pairs + rates,
+        return self.system.solve(pairs + rates + [p * a for p in pairs for a in alpha],
                                  x if type(x) is list else x.tolist(), y)
 
     def update(self, y: np.ndarray, rho, rho_dot) -> Advance:
@@ -541,14 +559,14 @@ class LPVOutputFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
         """The robot-derived law on floats: y = q^d - q, ρ, ρ̇ and the box test in floats,
         (u, x_K⁺) by :meth:`_solved`, τ of Eq. (3.4) by the arm's torque kernel."""
         q, qd, q_ref, qd_ref, qdd_ref = values
-        q_err = [a - b for a, b in zip(q, q_ref)]
-        rho = [q_err[i] for i in self._rho_list]
-        rho_dot, clamped = [qd[i] - qd_ref[i] for i in self._rho_list], False
+        y = [*map(sub, q_ref, q)]
+        rho, rho_dot, clamped = self._rho_of(list(map(sub, q, q_ref))), \
+            self._rho_of(list(map(sub, qd, qd_ref))), False
         if self.region is not None and not self.region.contains(rho, rho_dot):
             admitted, rate, clamped = self.region.admit(np.array(rho), np.array(rho_dot))
             rho, rho_dot = admitted.tolist(), rate.tolist()
-        u, state = self._solved([-e for e in q_err], rho, rho_dot)
-        tau = self.plant.robot.unchecked_torque(q, qd, qd_ref, [a + b for a, b in zip(qdd_ref, u)])
+        u, state = self._solved(y, rho, rho_dot)
+        tau = self.plant.robot.unchecked_torque(q, qd, qd_ref, list(map(add, qdd_ref, u)))
         return Advance(tau, state, region_status(self.region, clamped))
 
     def advance(self, t: float, measurement: Measurement) -> Advance:

@@ -118,3 +118,30 @@ def test_state_feedback_control_equals_the_gain():
                     law.state_scaling)[0]
         want = F @ x
         assert np.abs(law.control(x, rho) - want).max() <= 1e-13 * np.abs(want).max()
+
+
+
+@pytest.mark.parametrize("constant_H", [True, False])
+def test_state_feedback_control_with_and_without_a_constant_H(constant_H):
+    """The robot-derived law's H = G_z + G_x X_D does not depend on ρ (D12ᵀC1 = 0), and the
+    step forms X_D alone; the same law with that shortcut removed (the stacked [X_D; H]
+    product) gives the same u, and both equal F(ρ) x of sf_gain to 1e-13."""
+    law = runtime.load(ARTIFACTS / "ch3_lpv_sf.h5")
+    assert law._constant["H"] is not None
+    if not constant_H:
+        law._constant = {**law._constant, "H": None}
+    rng = np.random.default_rng(5)
+    for _ in range(30):
+        x, rho = 0.05 * rng.standard_normal(6), rng.uniform(law.region.lower, law.region.upper)
+        p = state_feedback_form(law.plant(rho[None]))
+        F = sf_gain(p["B2"], combine(law.basis.values(rho[None]), law.X), p["C1"], p["D12"],
+                    law.state_scaling)[0]
+        want = F @ x
+        assert np.abs(law.control(x, rho) - want).max() <= 1e-13 * np.abs(want).max()
+
+
+def test_picker_gives_tuples_for_one_index_and_several():
+    from runtime.laws.lpv import picker
+    x = [0.5, -1.0, 2.0, 4.0]
+    assert picker(np.array([2]))(x) == (2.0,)
+    assert picker([3, 0])(x) == (4.0, 0.5)
