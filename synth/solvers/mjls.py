@@ -138,7 +138,10 @@ class CoupledRiccati:
 
     ``F`` (N, m, n) with u = F_i x; ``X`` (N, n, n); ``K_w`` (N, r, n) the worst-case
     disturbance w = K_w,i x of the H∞ game (None for H2); ``iterations`` taken and the
-    relative ``residual`` of the stopping rule; ``converged`` False if ``max_iter`` ran out.
+    relative ``residual`` of the stopping rule; ``converged`` False if ``max_iter`` ran out;
+    ``method`` the iteration that ran: ``value``, or the H∞ recursion with its coupled
+    Lyapunov solve, ``recursive/direct`` or ``recursive/iterative``
+    (:mod:`synth.solvers.mjls_recursive`).
     """
 
     F: np.ndarray
@@ -147,6 +150,7 @@ class CoupledRiccati:
     residual: float
     converged: bool
     K_w: np.ndarray | None = None
+    method: str = "value"
 
 
 def cross_weight(L: np.ndarray | None, B: np.ndarray) -> np.ndarray:
@@ -257,9 +261,9 @@ def hinf_riccati(A, B, W, Q, R, P, gamma: float, L=None, *, tol: float = TOL,
     """The coupled game Riccati equations of conditions 1–2, Sect. 6.4.2, at a fixed γ.
 
     ``method`` "recursive" (the default): the recursion of H2 Riccatis of
-    :mod:`synth.solvers.mjls_recursive`, whose rate does not degrade as γ → γ*, when its
-    coupled Lyapunov solve is small enough (N·n(n+1)/2 ≤ ``mjls_recursive.DIRECT_LIMIT``);
-    otherwise, and for ``method`` "value", the value iteration below.
+    :mod:`synth.solvers.mjls_recursive`, whose rate does not degrade as γ → γ*; its coupled
+    Lyapunov solves are direct up to N·n(n+1)/2 = ``mjls_recursive.DIRECT_LIMIT`` unknowns
+    and by preconditioned GMRES above.  ``method`` "value": the value iteration below.
 
     Value iteration from X = 0 (the finite-horizon game), stopped by the rule of the module
     docstring.  It is abandoned (``converged`` False) as soon as an iterate violates
@@ -275,8 +279,7 @@ def hinf_riccati(A, B, W, Q, R, P, gamma: float, L=None, *, tol: float = TOL,
     L = cross_weight(L, B)
     if method not in METHODS:
         raise ValueError(f"hinf_riccati: method {method!r} is not one of {METHODS}")
-    N, n = A.shape[0], A.shape[1]
-    if method == "recursive" and N * n * (n + 1) // 2 <= mjls_recursive.DIRECT_LIMIT:
+    if method == "recursive":
         return mjls_recursive.recursive_hinf(A, B, W, Q, R, L, P, gamma, tol=tol,
                                              max_iter=max_iter, X0=X0)
     step = SchurStep.build(A, B, Q, R, L, P, W, gamma)
@@ -315,12 +318,14 @@ def hinf_conditions(A, B, W, Q, R, L, P, gamma: float, X, F, K_w) -> HinfConditi
 @dataclass(frozen=True)
 class GammaSearch:
     """The H∞ design at the smallest γ found in [gmin, gmax] (to ``rtol``) and the search's
-    record: every γ tried and whether conditions 1–3 held there."""
+    record: every γ tried and whether conditions 1–3 held there, and the steps each took
+    (:attr:`CoupledRiccati.iterations`)."""
 
     gamma: float
     solution: CoupledRiccati
     conditions: HinfConditions
     tried: tuple[tuple[float, bool], ...]
+    iterations: tuple[int, ...] = ()
 
 
 def hinf_design(A, B, W, Q, R, P, L=None, *, gmin: float, gmax: float, rtol: float,
@@ -339,11 +344,12 @@ def hinf_design(A, B, W, Q, R, P, L=None, *, gmin: float, gmax: float, rtol: flo
     of :func:`hinf_riccati` (the same warm start is a valid start for both).
     """
     L = cross_weight(L, B)
-    tried = []
+    tried, steps = [], []
 
     def attempt(gamma, X0=None):
         sol = hinf_riccati(A, B, W, Q, R, P, gamma, L, tol=tol, max_iter=max_iter, X0=X0,
                            method=method)
+        steps.append(sol.iterations)
         if not sol.converged:
             tried.append((gamma, False))
             return None
@@ -362,4 +368,4 @@ def hinf_design(A, B, W, Q, R, P, L=None, *, gmin: float, gmax: float, rtol: flo
             lo = mid
         else:
             hi, best = mid, found
-    return GammaSearch(hi, best[0], best[1], tuple(tried))
+    return GammaSearch(hi, best[0], best[1], tuple(tried), tuple(steps))

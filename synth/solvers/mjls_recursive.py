@@ -87,6 +87,9 @@ VALUE_STEPS = 25
 #: to rtol 1e-6: CPU 0.39, 0.35, 0.48, 0.68 s at N = 2 and 9.2, 6.9, 8.0, 9.7 s at N = 24
 #: for 0, 0.25, 0.5, 2 steps per unknown (load ≈ 11).
 VALUE_FIRST_PER_UNKNOWN = 0.25
+#: Value steps taken first with the GMRES solve of :class:`IterativeLyapunov` (a Kleinman
+#: step there costs a few dozen operator products, not a factorization).
+VALUE_FIRST_ITERATIVE = 50
 #: Steps without a stabilizing start after which a γ is given up (``converged`` False, as
 #: when ``max_iter`` runs out).  Not a proof of infeasibility: at every feasible γ measured
 #: (within 1e-9 of γ*, warm or cold start) Ã was mean-square stable at every iterate but
@@ -94,6 +97,13 @@ VALUE_FIRST_PER_UNKNOWN = 0.25
 STALL_LIMIT = 30
 #: Kleinman steps allowed per H2 sub-problem (it converges quadratically from the first).
 KLEINMAN_MAX = 60
+#: :func:`gmres`: relative 2-norm residual of the stability test's solve, the Krylov
+#: dimension per restart and the restarts allowed.
+ROUGH_RTOL = 1e-3
+GMRES_RESTART = 40
+GMRES_MAXITER = 20
+#: A Kleinman solve by :func:`gmres` stops at this fraction of Kleinman's own tolerance.
+GMRES_FRACTION = 0.1
 
 
 @dataclass(frozen=True)
@@ -106,6 +116,8 @@ class CoupledLyapunov:
     n: int
     rows: np.ndarray
     cols: np.ndarray
+    Acl: np.ndarray
+    P: np.ndarray
 
     @classmethod
     def factor(cls, Acl: np.ndarray, P: np.ndarray) -> "CoupledLyapunov":
@@ -119,10 +131,11 @@ class CoupledLyapunov:
         s = rows.size
         M = -(P[:, None, :, None] * Kv[:, :, None, :]).reshape(N * s, N * s)
         M[np.diag_indices(N * s)] += 1.0
-        return cls(scipy.linalg.lu_factor(M, check_finite=False), n, rows, cols)
+        return cls(scipy.linalg.lu_factor(M, check_finite=False), n, rows, cols, Acl, P)
 
-    def solve(self, C: np.ndarray) -> np.ndarray:
-        """Y (…, N, n, n) for a stack C (…, N, n, n) of symmetric right-hand sides."""
+    def solve(self, C: np.ndarray, *, atol: float | None = None) -> np.ndarray:
+        """Y (…, N, n, n) for a stack C (…, N, n, n) of symmetric right-hand sides (``atol``
+        is for the interface of :class:`IterativeLyapunov`: the LU solve is always exact)."""
         lead = C.shape[:-3]
         N = C.shape[-3]
         rhs = C[..., self.rows, self.cols].reshape(*lead, -1)
@@ -134,10 +147,145 @@ class CoupledLyapunov:
         return Y
 
 
-def mean_square_stable(factored: CoupledLyapunov, N: int) -> bool:
-    """Whether the factored loop is mean-square stable: Y = ℒ(Y) + I has a solution Y ≻ 0."""
-    Y = factored.solve(np.tile(np.eye(factored.n), (N, 1, 1)))
-    return bool(np.all(np.isfinite(Y)) and np.min(np.linalg.eigvalsh(Y)) > 0)
+def lyapunov_map(Acl: np.ndarray, P: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    """ℒ_i(Y) = Acl_iᵀE_i(Y)Acl_i of every mode (the operator of Costa et al., Sect. 3.2)."""
+    return np.swapaxes(Acl, -1, -2) @ core.expectation(P, Y) @ Acl
+
+
+def gmres(apply, precondition, b: np.ndarray, x: np.ndarray, atol: float) -> np.ndarray:
+    """Restarted GMRES, right-preconditioned (Saad, *Iterative Methods for Sparse Linear
+    Systems*, 2nd ed. 2003, Alg. 9.5), on vectors: x with ‖b − apply(x)‖₂ ≤ ``atol``, or the
+    last iterate after ``GMRES_MAXITER`` restarts of ``GMRES_RESTART`` steps or once a
+    restart no longer halves the true residual (the rounding floor).
+
+    The Arnoldi basis is orthogonalized by classical Gram–Schmidt applied twice (two matrix
+    products per step), the small least-squares problem by Givens rotations.
+    """
+    m = GMRES_RESTART
+    last = np.inf
+    for _ in range(GMRES_MAXITER):
+        r = b - apply(x)
+        beta = float(np.linalg.norm(r))
+        if not np.isfinite(beta) or beta <= atol or beta > 0.5 * last:
+            return x
+        last = beta
+        V = np.empty((m + 1, b.size))
+        Z = np.empty((m, b.size))
+        H = np.zeros((m + 1, m))
+        cs, sn = np.zeros(m), np.zeros(m)
+        g = np.zeros(m + 1)
+        g[0], V[0] = beta, r / beta
+        for j in range(m):
+            Z[j] = precondition(V[j])
+            w = apply(Z[j])
+            h = V[:j + 1] @ w
+            w -= h @ V[:j + 1]
+            h2 = V[:j + 1] @ w
+            w -= h2 @ V[:j + 1]
+            H[:j + 1, j] = h + h2
+            H[j + 1, j] = float(np.linalg.norm(w))
+            exhausted = H[j + 1, j] == 0                        # the Krylov space is invariant
+            if not exhausted:
+                V[j + 1] = w / H[j + 1, j]
+            for i in range(j):                                  # earlier rotations
+                H[i, j], H[i + 1, j] = (cs[i] * H[i, j] + sn[i] * H[i + 1, j],
+                                        -sn[i] * H[i, j] + cs[i] * H[i + 1, j])
+            rho = float(np.hypot(H[j, j], H[j + 1, j]))
+            cs[j], sn[j] = H[j, j] / rho, H[j + 1, j] / rho
+            H[j, j], H[j + 1, j] = rho, 0.0
+            g[j], g[j + 1] = cs[j] * g[j], -sn[j] * g[j]
+            if abs(g[j + 1]) <= atol or exhausted:
+                break
+        k = j + 1
+        if k > 0:
+            x = x + scipy.linalg.solve_triangular(H[:k, :k], g[:k]) @ Z[:k]
+    return x
+
+
+@dataclass(frozen=True)
+class IterativeLyapunov:
+    """The coupled Lyapunov equation Y_i = Acl_iᵀE_i(Y)Acl_i + C_i by :func:`gmres` on the
+    N·n² unknowns, right-hand side symmetric.
+
+    Preconditioner: the per-mode Stein equations with the diagonal term only,
+    Y_i − p_ii Acl_iᵀY_iAcl_i = C_i, i.e. block Jacobi on the Kronecker form, inverted once
+    per operator (N inverses of n²×n² matrices, ``block_inverse``).  When Acl is mean-square
+    stable so is every p_ii Acl_iᵀ(·)Acl_i (a diagonal part of a positive operator has no
+    larger spectral radius), so the blocks are invertible there.  ``matvecs`` counts the
+    operator products of every solve (for the benchmark).
+    """
+
+    Acl: np.ndarray
+    P: np.ndarray
+    block_inverse: np.ndarray
+    matvecs: list
+
+    @classmethod
+    def build(cls, Acl: np.ndarray, P: np.ndarray) -> "IterativeLyapunov | None":
+        """The operator and its preconditioner; None when a diagonal block is singular or
+        not finite (then Acl is not mean-square stable, or barely)."""
+        N, n = Acl.shape[0], Acl.shape[1]
+        K = np.einsum("iba,idc->iacbd", Acl, Acl).reshape(N, n * n, n * n)
+        blocks = np.eye(n * n) - np.diagonal(P)[:, None, None] * K
+        try:
+            inverse = np.linalg.inv(blocks)
+        except np.linalg.LinAlgError:
+            return None
+        if not np.all(np.isfinite(inverse)):
+            return None
+        return cls(Acl, P, inverse, [])
+
+    def solve(self, C: np.ndarray, *, atol: float | None = None) -> np.ndarray:
+        """Y (N, n, n) for a symmetric C (N, n, n) to the 2-norm residual ``atol`` over the
+        N·n² entries (None: ``ROUGH_RTOL`` · ‖C‖, enough for the stability test).  The
+        caller judges Y by its own residual (Kleinman's (★), the inequalities of
+        :func:`mean_square_stable`), not by the solve's."""
+        N, n = C.shape[0], C.shape[1]
+
+        def apply(v):
+            self.matvecs[-1] += 1
+            Y = v.reshape(N, n, n)
+            return (Y - lyapunov_map(self.Acl, self.P, Y)).reshape(-1)
+
+        def precondition(v):
+            return (self.block_inverse @ v.reshape(N, n * n, 1)).reshape(-1)
+
+        self.matvecs.append(0)
+        b = C.reshape(-1)
+        if atol is None:
+            atol = ROUGH_RTOL * float(np.linalg.norm(b))
+        y = gmres(apply, precondition, b, precondition(b), atol)
+        return core._sym(y.reshape(N, n, n))
+
+
+def lyapunov_operator(Acl: np.ndarray, P: np.ndarray) -> "CoupledLyapunov | IterativeLyapunov | None":
+    """The direct solve up to ``DIRECT_LIMIT`` unknowns N·n(n+1)/2, GMRES above it (None:
+    the preconditioner of :class:`IterativeLyapunov` does not exist)."""
+    N, n = Acl.shape[0], Acl.shape[1]
+    if N * n * (n + 1) // 2 <= DIRECT_LIMIT:
+        return CoupledLyapunov.factor(Acl, P)
+    return IterativeLyapunov.build(Acl, P)
+
+
+def lyapunov_solve_kind(N: int, n: int) -> str:
+    """``direct`` or ``iterative``: the coupled Lyapunov solve :func:`lyapunov_operator` takes."""
+    return "direct" if N * n * (n + 1) // 2 <= DIRECT_LIMIT else "iterative"
+
+
+def mean_square_stable(op: "CoupledLyapunov | IterativeLyapunov") -> bool:
+    """Whether op's loop is proven mean-square stable: a Y ≻ 0 with Y − ℒ(Y) ≻ 0.
+
+    Y is the (rough, for GMRES) solution of Y = ℒ(Y) + I; the two inequalities are
+    evaluated on that Y directly, so the proof does not rest on the solve's accuracy: for
+    the positive operator ℒ they give ℒ(Y) ⪯ (1 − 1/λ_max(Y)) Y, hence ℒᵏ(Y) → 0 and
+    r_σ(ℒ) < 1 (Costa, Fragoso & Marques 2005, Thm 3.9).  False means "not proven" (the
+    solve failed or its Y misses an inequality), which the recursion treats as unstable."""
+    N, n = op.Acl.shape[0], op.Acl.shape[1]
+    Y = op.solve(np.tile(np.eye(n), (N, 1, 1)))
+    if not np.all(np.isfinite(Y)):
+        return False
+    gap = core._sym(Y - lyapunov_map(op.Acl, op.P, Y))
+    return bool(np.min(np.linalg.eigvalsh(Y)) > 0 and np.min(np.linalg.eigvalsh(gap)) > 0)
 
 
 @dataclass(frozen=True)
@@ -159,10 +307,10 @@ def kleinman(A, B, C, S, P, tol: float) -> H2Step | None:
     F = np.zeros((N, B.shape[2], A.shape[1]))
     no_cross = np.zeros(B.shape)
     for j in range(1, KLEINMAN_MAX + 1):
-        op = CoupledLyapunov.factor(A + B @ F, P)
-        if not mean_square_stable(op, N):
+        op = lyapunov_operator(A + B @ F, P)
+        if op is None or not mean_square_stable(op):
             return None
-        Z = op.solve(C + np.swapaxes(F, -1, -2) @ S @ F)
+        Z = op.solve(C + np.swapaxes(F, -1, -2) @ S @ F, atol=GMRES_FRACTION * tol)
         if not np.all(np.isfinite(Z)):
             return None
         TZ, F = core.h2_update(A, B, C, S, no_cross, P, Z)
@@ -172,7 +320,10 @@ def kleinman(A, B, C, S, P, tol: float) -> H2Step | None:
 
 
 def value_steps_first(N: int, n: int) -> int:
-    """Value steps before the recursion: ``VALUE_FIRST_PER_UNKNOWN`` · N·n(n+1)/2."""
+    """Value steps before the recursion: ``VALUE_FIRST_PER_UNKNOWN`` · N·n(n+1)/2 with the
+    direct Lyapunov solve, ``VALUE_FIRST_ITERATIVE`` with GMRES."""
+    if lyapunov_solve_kind(N, n) == "iterative":
+        return VALUE_FIRST_ITERATIVE
     return int(VALUE_FIRST_PER_UNKNOWN * N * n * (n + 1) / 2)
 
 
@@ -181,17 +332,25 @@ def recursive_hinf(A, B, W, Q, R, L, P, gamma: float, *, tol: float, max_iter: i
     """Conditions 1–2 of Sect. 6.4.2 at a fixed γ by the recursion of the module docstring.
 
     Same arguments, stopping rule and result as :func:`synth.solvers.mjls.hinf_riccati`
-    (``iterations``: the value steps plus the recursion's steps); ``X0`` must satisfy
-    0 ⪯ X0 ⪯ X* and R_γ(X0) ⪰ X0, which holds for 0 and for the solution at any larger γ.
-    The first :func:`value_steps_first` steps are those of the value iteration: far from γ*
-    they meet ``tol`` or violate condition 1 on their own; their last iterate is a lower
-    bound with R_γ(X) ⪰ X, a valid start of the recursion.
+    (``iterations``: the value steps plus the recursion's steps; ``method``
+    ``recursive/direct`` or ``recursive/iterative``, :func:`lyapunov_solve_kind`); ``X0``
+    must satisfy 0 ⪯ X0 ⪯ X* and R_γ(X0) ⪰ X0, which holds for 0 and for the solution at
+    any larger γ.  The first :func:`value_steps_first` steps are those of the value
+    iteration: far from γ* they meet ``tol`` or violate condition 1 on their own; their last
+    iterate is a lower bound with R_γ(X) ⪰ X, a valid start of the recursion.
     """
+    label = "recursive/" + lyapunov_solve_kind(A.shape[0], A.shape[1])
+
+    def result(F, X, k, residual, converged, K_w):
+        return core.CoupledRiccati(F, X, k, residual, converged, K_w, label)
+
     first = value_steps_first(A.shape[0], A.shape[1])
     value = core.hinf_riccati(A, B, W, Q, R, P, gamma, L, tol=tol, X0=X0, method="value",
                               max_iter=min(first, max_iter))
     if value.converged or value.iterations < first or max_iter <= first:
-        return value                # solved, or refused (condition 1), by value steps alone
+        # solved, or refused (condition 1), by value steps alone
+        return result(value.F, value.X, value.iterations, value.residual, value.converged,
+                      value.K_w)
     X, done = value.X, value.iterations
     Bt = np.swapaxes(B, -1, -2)
     residual, stalled = np.inf, 0
@@ -200,9 +359,9 @@ def recursive_hinf(A, B, W, Q, R, L, P, gamma: float, *, tol: float, max_iter: i
         scale = max(1.0, float(np.max(np.abs(up.X))))
         residual = float(np.max(np.abs(up.X - X))) / scale
         if not (up.condition1 > 0 and np.isfinite(residual) and scale < core.DIVERGED):
-            return core.CoupledRiccati(up.F, X, k, residual, False, up.K_w)
+            return result(up.F, X, k, residual, False, up.K_w)
         if residual <= tol:
-            return core.CoupledRiccati(up.F, X, k, residual, True, up.K_w)
+            return result(up.F, X, k, residual, True, up.K_w)
         At = A + B @ up.F + W @ up.K_w
         C = core._sym(up.X - X)
         S = R + Bt @ core.expectation(P, X) @ B
@@ -210,8 +369,8 @@ def recursive_hinf(A, B, W, Q, R, L, P, gamma: float, *, tol: float, max_iter: i
         if step is None:            # 0 does not stabilize Ã: a few value steps of (★) from 0
             stalled += 1
             if stalled > STALL_LIMIT:
-                return core.CoupledRiccati(up.F, X, k, residual, False, up.K_w)
+                return result(up.F, X, k, residual, False, up.K_w)
             step = H2Step(core.h2_riccati(At, B, C, S, P, tol=tol, max_iter=VALUE_STEPS).X, 0)
         X = X + step.Z
     up = core.hinf_update(A, B, W, Q, R, L, P, gamma, X)
-    return core.CoupledRiccati(up.F, X, max_iter, residual, False, up.K_w)
+    return result(up.F, X, max_iter, residual, False, up.K_w)

@@ -54,7 +54,9 @@ def test_stability_test_agrees_with_the_second_moment_radius():
         A = scale * rng.standard_normal((2, 3, 3)) / 2.0
         radius = core.ms_spectral_radius(A, P).value
         assert abs(radius - 1) > 1e-3                     # no borderline draw
-        assert rec.mean_square_stable(rec.CoupledLyapunov.factor(A, P), 2) == (radius < 1)
+        assert rec.mean_square_stable(rec.CoupledLyapunov.factor(A, P)) == (radius < 1)
+        iterative = rec.IterativeLyapunov.build(A, P)
+        assert (iterative is not None and rec.mean_square_stable(iterative)) == (radius < 1)
 
 
 def test_kleinman_equals_the_h2_value_iteration():
@@ -153,12 +155,67 @@ def test_gamma_star_is_the_boundary_of_the_bounded_real_lmis():
         mixed_h2_hinf(model, 0.98 * found.gamma)           # ... and not just below
 
 
-def test_above_the_direct_limit_the_value_iteration_runs(monkeypatch):
+def test_gmres_lyapunov_solve_equals_the_direct_one():
+    rng = np.random.default_rng(20)
+    N, n = 6, 4
+    A, B, W, Q, R, P = _system(rng, N, n=n, m=2)
+    Acl = A + B @ core.h2_riccati(A, B, Q, R, P).F          # an H2 loop, as Kleinman's
+    G = rng.standard_normal((N, n, n))
+    C = G @ np.swapaxes(G, 1, 2)
+    direct = rec.CoupledLyapunov.factor(Acl, P).solve(C)
+    op = rec.IterativeLyapunov.build(Acl, P)
+    Y = op.solve(C, atol=1e-14 * np.linalg.norm(C))
+    assert _rel(Y, direct) <= 1e-10
+    kron = np.linalg.solve(np.eye(N * n * n) - core.second_moment_matrix(Acl, P), C.reshape(-1))
+    assert _rel(Y, kron.reshape(N, n, n)) <= 1e-10
+    assert 0 < op.matvecs[0] <= 60                           # preconditioned: a few dozen
+
+
+def test_gmres_reaches_the_kronecker_solution_of_a_nonsymmetric_system():
+    rng = np.random.default_rng(21)
+    M = np.eye(30) + 0.3 * rng.standard_normal((30, 30)) / np.sqrt(30)
+    b = rng.standard_normal(30)
+    x = rec.gmres(lambda v: M @ v, lambda v: v, b, np.zeros(30), 1e-13)
+    assert np.max(np.abs(x - np.linalg.solve(M, b))) <= 1e-11
+
+
+def _forced_iterative(monkeypatch, N, n):
+    monkeypatch.setattr(rec, "DIRECT_LIMIT", N * n * (n + 1) // 2 - 1)   # one unknown too many
+
+
+def test_above_the_direct_limit_the_recursion_runs_on_gmres(monkeypatch):
     rng = np.random.default_rng(19)
     A, B, W, Q, R, P = _system(rng, 2)
-    value = core.hinf_riccati(A, B, W, Q, R, P, 50.0, method="value")
-    monkeypatch.setattr(rec, "DIRECT_LIMIT", 2 * 6 - 1)  # one unknown fewer than N·n(n+1)/2
-    big = core.hinf_riccati(A, B, W, Q, R, P, 50.0)
-    assert big.iterations == value.iterations > 10 and np.array_equal(big.X, value.X)
+    gamma = 50.0
+    ref = core.hinf_riccati(A, B, W, Q, R, P, gamma, tol=1e-15, method="value")
+    direct = core.hinf_riccati(A, B, W, Q, R, P, gamma)
+    _forced_iterative(monkeypatch, 2, 3)
+    monkeypatch.setattr(rec, "VALUE_FIRST_ITERATIVE", 0)       # the recursion from X = 0
+    big = core.hinf_riccati(A, B, W, Q, R, P, gamma)
+    assert (direct.method, big.method) == ("recursive/direct", "recursive/iterative")
+    assert big.converged and big.iterations < 15 < ref.iterations
+    assert _rel(big.X, ref.X) <= 1e-10 and _rel(big.X, direct.X) <= 1e-10
+    assert _rel(big.F, ref.F) <= 1e-10
+    value = core.hinf_riccati(A, B, W, Q, R, P, gamma, method="value")
+    assert value.method == "value"
     with pytest.raises(ValueError, match="method"):
-        core.hinf_riccati(A, B, W, Q, R, P, 50.0, method="newton")
+        core.hinf_riccati(A, B, W, Q, R, P, gamma, method="newton")
+
+
+def test_gamma_search_on_gmres_equals_the_direct_one_and_refuses_below(monkeypatch):
+    rng = np.random.default_rng(23)
+    A, B, W, Q, R, P = _system(rng, 3, n=3)
+    L = np.zeros(B.shape)
+    direct = core.hinf_design(A, B, W, Q, R, P, gmin=0.0, gmax=1e3, rtol=1e-7)
+    _forced_iterative(monkeypatch, 3, 3)
+    monkeypatch.setattr(rec, "VALUE_FIRST_ITERATIVE", 0)
+    iterative = core.hinf_design(A, B, W, Q, R, P, gmin=0.0, gmax=1e3, rtol=1e-7)
+    assert iterative.solution.method == "recursive/iterative"
+    assert iterative.tried == direct.tried                     # the same decision at every γ
+    assert iterative.gamma == direct.gamma and iterative.conditions.hold
+    assert len(iterative.iterations) == len(iterative.tried)
+    assert _rel(iterative.solution.X, direct.solution.X) <= 1e-9
+    low = direct.gamma * (1 - 1e-5)                            # below γ*: refused
+    below = core.hinf_riccati(A, B, W, Q, R, P, low)
+    assert not below.converged or not core.hinf_conditions(
+        A, B, W, Q, R, L, P, low, below.X, below.F, below.K_w).hold
