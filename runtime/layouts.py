@@ -452,6 +452,19 @@ MJLS_HINF = Part((
           attr="gamma", bound="> 0"),
     Entry("solution/K_w", F, ("N", "r", "n"), "", "worst-case disturbance w = K_w,i x (the "
           "book's G_i/γ)")))
+#: ``mjls_hinf``: how the game equations were solved and the γ search's record (issue 10;
+#: absent from artifacts built before it).
+MJLS_HINF_SEARCH = Part((
+    Entry("problem", S, (), "", "`recursive` or `value` (`synthesis.riccati_method`)",
+          attr="riccati_method"),
+    Entry("solution/gamma_search", S, (), "", "the iteration that ran: `recursive/direct`, "
+          "`recursive/iterative` (the coupled Lyapunov solve of the recursion) or `value`",
+          attr="method"),
+    Entry("solution/gamma_search/gamma", F, ("G",), "", "every γ tried, in order", bound="> 0"),
+    Entry("solution/gamma_search/feasible", B, ("G",), "", "whether conditions 1–3 held there"),
+    Entry("solution/gamma_search/iterations", I, ("G",), "", "the steps the iteration took "
+          "there (value steps plus recursion steps)", bound=">= 0")),
+    Present("solution/gamma_search"))
 #: ``mjls_mixed``: the LMIs of Sect. 6.4.3 and their variables (F_i = Y_i Q_i⁻¹).
 MJLS_MIXED = Part((
     Entry("problem", F, (), "", "the H∞ level γ imposed", attr="gamma", bound="> 0"),
@@ -823,7 +836,7 @@ LAYOUTS = {layout.kind: layout for layout in (
     Layout("mjls_h2", (*mjls_parts(disturbance=False, polytope=False), MJLS_ITERATION,
                        mjls_robot_part(), mjls_detector_part())),
     Layout("mjls_hinf", (*mjls_parts(disturbance=True, polytope=False), MJLS_ITERATION,
-                         MJLS_HINF, mjls_robot_part(), mjls_detector_part())),
+                         MJLS_HINF, MJLS_HINF_SEARCH, mjls_robot_part(), mjls_detector_part())),
     Layout("mjls_mixed", (*mjls_parts(disturbance=True, polytope=True), MJLS_MIXED,
                           mjls_robot_part(), mjls_detector_part())),
     Layout("mjls_of", (MJLS_OF, MJLS_OF_BALANCE, mjls_robot_part(), mjls_detector_part())),

@@ -38,8 +38,10 @@ class MJLSProblem:
     """A Markov-jump design: the model, the run's options and the period ``dt`` (s).
 
     ``tol``/``max_iter`` are the Riccati iteration's stopping rule (``mjls_h2``,
-    ``mjls_hinf``); ``gamma_range`` (min, max, rtol) the γ search of ``mjls_hinf``;
-    ``gamma``, ``margin``, ``solver`` the LMI problem of ``mjls_mixed``.
+    ``mjls_hinf``); ``gamma_range`` (min, max, rtol) the γ search of ``mjls_hinf`` and
+    ``riccati_method`` how it solves the game equations (``synthesis.riccati_method``, one of
+    :data:`synth.solvers.mjls.METHODS`); ``gamma``, ``margin``, ``solver`` the LMI problem of
+    ``mjls_mixed``.
     """
 
     kind: str
@@ -51,6 +53,7 @@ class MJLSProblem:
     gamma: float | None = None
     margin: float | None = None
     solver: str | None = None
+    riccati_method: str = "recursive"
 
     @property
     def simulation(self) -> SimulationPlan | None:
@@ -62,7 +65,7 @@ class MJLSProblem:
 class MJLSSolution:
     """The gains F (N, m, n), X (N, n, n) and what each kind adds: the iterations taken, the
     γ (H∞: of conditions 1–3; mixed: the level imposed), the worst-case disturbance gain
-    K_w (H∞), the mixed design's LMI variables."""
+    K_w (H∞), the γ search's record (H∞), the mixed design's LMI variables."""
 
     F: np.ndarray
     X: np.ndarray
@@ -70,6 +73,26 @@ class MJLSSolution:
     gamma: float | None = None
     K_w: np.ndarray | None = None
     mixed: MixedDesign | None = None
+    search: "SearchRecord | None" = None
+
+
+@dataclass(frozen=True)
+class SearchRecord:
+    """What the γ search of ``mjls_hinf`` did: every γ tried in order, whether conditions
+    1–3 held there, the steps its iteration took (:attr:`GammaSearch.iterations`), and the
+    iteration that ran (:attr:`synth.solvers.mjls.CoupledRiccati.method`:
+    ``recursive/direct``, ``recursive/iterative`` or ``value``)."""
+
+    gammas: np.ndarray
+    feasible: np.ndarray
+    iterations: np.ndarray
+    method: str
+
+    @classmethod
+    def of(cls, found: core.GammaSearch) -> "SearchRecord":
+        return cls(np.array([g for g, _ in found.tried], float),
+                   np.array([ok for _, ok in found.tried], bool),
+                   np.array(found.iterations, np.int64), found.solution.method)
 
 
 # ---------------------------------------------------------------------------- spec
@@ -120,12 +143,17 @@ def _read_gamma_range(root: Section) -> tuple[float, float, float]:
 
 
 def read_mjls_hinf(spec: Spec) -> MJLSProblem:
-    """Spec schema of ``mjls_hinf``: ``model`` with W, ``gamma``, ``dt``, ``iteration``."""
+    """Spec schema of ``mjls_hinf``: ``model`` with W, ``gamma``, ``dt``, ``iteration``,
+    ``synthesis: {riccati_method}`` (``recursive``, the default, or ``value``)."""
     root, kind, model, dt = _read_common(spec, disturbance=True)
     gamma_range = _read_gamma_range(root)
     options = _read_iteration(root)
+    syn = root.section("synthesis", optional=True)
+    method = syn.string("riccati_method", "recursive", choices=core.METHODS)
+    syn.finish()
     root.finish()
-    return MJLSProblem(kind, model, dt, gamma_range=gamma_range, **options)
+    return MJLSProblem(kind, model, dt, gamma_range=gamma_range, riccati_method=method,
+                       **options)
 
 
 def read_mjls_mixed(spec: Spec) -> MJLSProblem:
@@ -169,14 +197,16 @@ def solve_mjls_hinf(problem: MJLSProblem) -> MJLSSolution:
     m = problem.model
     gmin, gmax, rtol = problem.gamma_range
     found = core.hinf_design(m.A, m.B, m.W, m.Q, m.R, m.P, m.L, gmin=gmin, gmax=gmax,
-                             rtol=rtol, tol=problem.tol, max_iter=problem.max_iter)
+                             rtol=rtol, tol=problem.tol, max_iter=problem.max_iter,
+                             method=problem.riccati_method)
     if found is None:
         raise GammaRangeError(
             f"mjls_hinf: conditions 1-3 of Sect. 6.4.2 fail at gamma = {gmax:g} (no "
             f"mean-square-stabilizing solution with ||z||/||w|| < gamma): raise gamma.max, "
             "or check the stabilizability of the modes")
     s = found.solution
-    return MJLSSolution(s.F, s.X, s.iterations, found.gamma, s.K_w)
+    return MJLSSolution(s.F, s.X, s.iterations, found.gamma, s.K_w,
+                        search=SearchRecord.of(found))
 
 
 def solve_mjls_mixed(problem: MJLSProblem) -> MJLSSolution:
@@ -311,6 +341,11 @@ def store_mjls_hinf(problem: MJLSProblem, solution: MJLSSolution, root: Group) -
                                            problem.gamma_range))
     root.group("solution").attrs["gamma"] = solution.gamma
     root.group("solution").items["K_w"] = solution.K_w
+    root.group("problem").attrs["riccati_method"] = problem.riccati_method
+    r = solution.search
+    record = root.group("solution").group("gamma_search")
+    record.items.update({"gamma": r.gammas, "feasible": r.feasible, "iterations": r.iterations})
+    record.attrs["method"] = r.method
 
 
 def store_mjls_mixed(problem: MJLSProblem, solution: MJLSSolution, root: Group) -> None:
@@ -353,12 +388,19 @@ def load_mjls_hinf(artifact: Artifact) -> tuple[MJLSProblem, MJLSSolution]:
     model = _load_model(artifact, "mjls_hinf", True, False)
     at = lambda path, name: layout.attr(artifact, path, name)  # noqa: E731
     gamma_range = tuple(at("problem", k) for k in ("gamma_min", "gamma_max", "gamma_rtol"))
+    search, method = None, "recursive"
+    if artifact.root.has("solution/gamma_search"):         # stored since issue 10
+        a = lambda path: layout.array(artifact, path)  # noqa: E731
+        method = at("problem", "riccati_method")
+        search = SearchRecord(a("solution/gamma_search/gamma"), a("solution/gamma_search/feasible"),
+                              a("solution/gamma_search/iterations"),
+                              at("solution/gamma_search", "method"))
     problem = MJLSProblem("mjls_hinf", model, at("solution", "dt"), at("problem", "tol"),
-                          at("problem", "max_iter"), gamma_range)
+                          at("problem", "max_iter"), gamma_range, riccati_method=method)
     return problem, MJLSSolution(layout.array(artifact, "solution/F"),
                                  layout.array(artifact, "solution/X"),
                                  at("solution", "iterations"), at("solution", "gamma"),
-                                 layout.array(artifact, "solution/K_w"))
+                                 layout.array(artifact, "solution/K_w"), search=search)
 
 
 def load_mjls_mixed(artifact: Artifact) -> tuple[MJLSProblem, MJLSSolution]:
@@ -385,7 +427,8 @@ def summary_mjls_h2(problem: MJLSProblem, solution: MJLSSolution, cert: Certific
 
 def summary_mjls_hinf(problem: MJLSProblem, solution: MJLSSolution, cert: Certificate) -> str:
     """One line: γ, residual and the spectral radii of condition 3 and the closed loop."""
-    return (f"gamma = {solution.gamma:.6g} ({problem.model.N} Markov states), residual "
+    return (f"gamma = {solution.gamma:.6g} ({problem.model.N} Markov states, "
+            f"{solution.search.method if solution.search else problem.riccati_method}), residual "
             f"{cert.figures['riccati_residual']:.1e}, r_sigma(L) "
             f"{cert.figures['condition3_spectral_radius']:.4f}, closed-loop r_sigma "
             f"{cert.figures['ms_spectral_radius']:.4f}")

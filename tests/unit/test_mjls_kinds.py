@@ -196,6 +196,10 @@ BAD = {
                 "model.Q", "not both"),
     "mixed-vertex-row": (MIXED_SPEC.replace("[0.3, 0.7]]", "[0.3, 0.6]]"), "model.P_vertices.1.1",
                          "row 1 sums to 0.9"),
+    "riccati-method": (HINF_SPEC + "synthesis: {riccati_method: newton}\n",
+                       "synthesis.riccati_method", "'newton' is not a valid choice"),
+    "riccati-method-type": (HINF_SPEC + "synthesis: {riccati_method: 1}\n",
+                            "synthesis.riccati_method", "expected a string"),
 }
 
 
@@ -266,3 +270,41 @@ def test_scaled_mixed_model_has_the_same_closed_loops():
         return core.hinf_design(mm.A, mm.B, mm.W, mm.Q, mm.R, P, mm.L, gmin=0.0, gmax=1e4,
                                 rtol=1e-7).gamma   # the recursion of mjls_recursive: 1e-7 is
     assert level(s) == pytest.approx(level(m) / gamma, rel=3e-7)   # cheap (value iteration: ~25 s at 1e-6)
+
+
+def _value_steps(A, B, W, Q, R, P, gamma, tol=core.TOL):
+    """Steps of the plain value iteration X ← R_γ(X) from 0 to the stopping rule of
+    :mod:`synth.solvers.mjls`, written as a loop on :func:`core.hinf_update`."""
+    X, L = np.zeros_like(A), np.zeros(B.shape)
+    for k in range(1, 100_000):
+        Xn = core.hinf_update(A, B, W, Q, R, L, P, gamma, X).X
+        if np.max(np.abs(Xn - X)) <= tol * max(1.0, float(np.max(np.abs(Xn)))):
+            return k
+        X = Xn
+    raise AssertionError("no convergence")
+
+
+def test_riccati_method_key_is_honoured_and_stored(capsys, tmp_path, out):
+    from runtime.artifact import read_artifact
+    from synth.kinds import KINDS
+    loaded = {}
+    for method in ("recursive", "value"):
+        text = HINF_SPEC.replace("small_mjls_hinf", f"small_{method}")
+        if method == "value":
+            text += "synthesis: {riccati_method: value}\n"
+        code, stdout, err = _build(capsys, tmp_path, out, text)
+        path = out / f"small_{method}.h5"
+        assert code == 0 and "certificate passed" in stdout, err
+        assert cli(capsys, "verify", path)[0] == 0
+        loaded[method] = KINDS["mjls_hinf"].load(read_artifact(path))
+    (p_rec, s_rec), (p_val, s_val) = loaded["recursive"], loaded["value"]
+    assert (p_rec.riccati_method, p_val.riccati_method) == ("recursive", "value")
+    assert (s_rec.search.method, s_val.search.method) == ("recursive/direct", "value")
+    np.testing.assert_array_equal(s_rec.search.gammas, s_val.search.gammas)   # same decisions
+    np.testing.assert_array_equal(s_rec.search.feasible, s_val.search.feasible)
+    assert s_rec.gamma == s_val.gamma == s_rec.search.gammas[s_rec.search.feasible].min()
+    A, B, P = _h2_arrays()[0], _h2_arrays()[1], _h2_arrays()[4]
+    W = np.array([[[0.2], [0.1]], [[0.2], [0.1]]])
+    Q, R = np.tile(np.eye(2), (2, 1, 1)), np.array([[[1.0]], [[2.0]]])
+    assert s_val.search.gammas[0] == 100.0                 # γ max, from X = 0: a plain loop's count
+    assert s_val.search.iterations[0] == _value_steps(A, B, W, Q, R, P, 100.0)
