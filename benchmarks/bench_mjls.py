@@ -13,9 +13,14 @@ each mode open-loop unstable, each row of P with 5 nonzero entries) are solved b
   LMIs, on :mod:`synth.solvers.lmi_core`, N ≤ 48 by default: it takes minutes at 129),
 
 and the H∞ γ search of Sect. 6.4.2 (:func:`synth.solvers.mjls.hinf_design`, ``--hinf``) on
-the same systems with a disturbance input (r = 2), to rtol 1e-4 and 1e-6, by the recursion
-of H2 Riccatis (:mod:`synth.solvers.mjls_recursive`, the default) and by the value iteration
-(``method="value"``), with the γ found by each, the γ tried and the steps at the final γ;
+the same systems with a disturbance input (r = 2), N = 2, 24, 48, 129, to rtol 1e-4 and
+1e-6, by the recursion of H2 Riccatis (:mod:`synth.solvers.mjls_recursive`, the default:
+direct coupled Lyapunov solves up to ``DIRECT_LIMIT`` unknowns, GMRES above), by the same
+recursion forced onto GMRES where the direct solve fits (``recursive/iterative*``), and by
+the value iteration (``method="value"``), with the γ found by each, the γ tried, the steps
+at the final γ and the residual of the game equations there; before it, one coupled Lyapunov
+solve of each size by LU and by GMRES on two loops, the H2-optimal one and the worst-case
+loop of condition 3 at the γ found (r_σ near 1: the hardest loop Kleinman meets);
 
 and the ratios are printed from times measured in the same run: wall-clock and CPU time of
 this process (``time.process_time``; on a shared machine the wall time mostly measures the
@@ -31,6 +36,7 @@ import time
 import numpy as np
 
 from synth.solvers import mjls as core
+from synth.solvers import mjls_recursive as rec
 from synth.solvers.lmi_core import LMIStack, from_coords, lmi_groups, sandwich, solve_two_stage, sym_basis
 
 
@@ -114,23 +120,62 @@ def best_of(fn, repeat):
     return wall, cpu, out
 
 
+def lyapunov_solves(A, B, W, Q, R, P, gamma) -> None:
+    """One coupled Lyapunov solve Y = ℒ(Y) + C by LU and by GMRES on the H2 loop and on the
+    worst-case loop at ``gamma``: CPU s, GMRES operator products, relative difference."""
+    N, n = A.shape[0], A.shape[1]
+    h2 = core.h2_riccati(A, B, Q, R, P)
+    game = core.hinf_riccati(A, B, W, Q, R, P, gamma)
+    loops = {"H2": A + B @ h2.F, "worst": A + B @ game.F + W @ game.K_w}
+    C = np.tile(np.eye(n), (N, 1, 1))
+    for name, Acl in loops.items():
+        radius = core.ms_spectral_radius(Acl, P).value
+        _, c_it, (op, Y) = best_of(lambda: (lambda o: (o, o.solve(C, atol=1e-13 * np.linalg.norm(C))))(
+            rec.IterativeLyapunov.build(Acl, P)), 1)
+        _, c_lu, Y_lu = best_of(lambda: rec.CoupledLyapunov.factor(Acl, P).solve(C), 1)
+        res = float(np.max(np.abs(Y - rec.lyapunov_map(Acl, P, Y) - C))) / float(np.max(np.abs(Y)))
+        gap = float(np.max(np.abs(Y - Y_lu))) / float(np.max(np.abs(Y_lu)))
+        print(f"  Lyapunov N={N:3d} ({N * n * (n + 1) // 2} unknowns) {name:>5} loop r_sigma "
+              f"{radius:.4f}: LU {c_lu:.4f} s, GMRES {c_it:.4f} s ({op.matvecs[0]} products, "
+              f"residual {res:.1e}), |Y-Y_lu|/|Y_lu| {gap:.1e}", flush=True)
+
+
 def hinf_search(args, rng) -> None:
-    """Time the γ search by both methods for each N and rtol (one run each, CPU and wall)."""
-    print(f"{'N':>4} {'rtol':>6} {'method':>9} {'gamma':>14} {'tried':>5} {'steps':>6} "
-          f"{'wall s':>8} {'cpu s':>8} {'value/rec cpu':>13}")
+    """Time the γ search by each method for each N and rtol (one run each, CPU and wall)."""
+    systems = {}
     for N in args.hinf_sizes:
         A, B, Q, R, P = random_system(rng, N, support=min(5, N))
-        W = 0.3 * rng.standard_normal((N, A.shape[1], 2))
+        systems[N] = (A, B, 0.3 * rng.standard_normal((N, A.shape[1], 2)), Q, R, P)
+    print(f"{'N':>4} {'rtol':>6} {'method':>21} {'gamma':>14} {'tried':>5} {'steps':>6} "
+          f"{'residual':>9} {'wall s':>8} {'cpu s':>8} {'/rec. cpu':>10}")
+    for N, (A, B, W, Q, R, P) in systems.items():
+        n = A.shape[1]
+        runs = ["recursive", "recursive-forced", "value"]
+        if rec.lyapunov_solve_kind(N, n) == "iterative" or N * n * (n + 1) // 2 < 200:
+            runs.remove("recursive-forced")       # already GMRES; tiny: LU is the natural one
         for rtol in args.hinf_rtols:
             cpu = {}
-            for method in ("recursive", "value"):
-                wall, c, found = best_of(lambda: core.hinf_design(
-                    A, B, W, Q, R, P, gmin=0.0, gmax=1e3, rtol=rtol, method=method), 1)
-                cpu[method] = c
+            for run in runs:
+                if run == "value" and N > args.value_max:
+                    continue
+                limit = rec.DIRECT_LIMIT
+                if run == "recursive-forced":
+                    rec.DIRECT_LIMIT = 0
+                try:
+                    wall, c, found = best_of(lambda: core.hinf_design(
+                        A, B, W, Q, R, P, gmin=0.0, gmax=1e3, rtol=rtol,
+                        method="value" if run == "value" else "recursive"), 1)
+                finally:
+                    rec.DIRECT_LIMIT = limit
+                cpu[run] = c
                 assert found.conditions.hold
-                ratio = f"{cpu['value'] / cpu['recursive']:13.1f}" if method == "value" else ""
-                print(f"{N:4d} {rtol:6.0e} {method:>9} {found.gamma:14.9f} {len(found.tried):5d} "
-                      f"{found.solution.iterations:6d} {wall:8.3f} {c:8.3f} {ratio}", flush=True)
+                label = found.solution.method + ("*" if run == "recursive-forced" else "")
+                ratio = f"{c / cpu['recursive']:10.2f}" if run != "recursive" else ""
+                print(f"{N:4d} {rtol:6.0e} {label:>21} {found.gamma:14.9f} {len(found.tried):5d} "
+                      f"{found.solution.iterations:6d} {found.conditions.residual:9.1e} "
+                      f"{wall:8.3f} {c:8.3f} {ratio}", flush=True)
+            if rtol == args.hinf_rtols[0] and N >= 24:
+                lyapunov_solves(A, B, W, Q, R, P, found.gamma)
 
 
 def main() -> None:
@@ -139,7 +184,9 @@ def main() -> None:
     parser.add_argument("--lmi-max", type=int, default=48, help="largest N solved as LMIs")
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--hinf", action="store_true", help="time the H∞ γ search instead")
-    parser.add_argument("--hinf-sizes", type=int, nargs="+", default=[2, 24])
+    parser.add_argument("--hinf-sizes", type=int, nargs="+", default=[2, 24, 48, 129])
+    parser.add_argument("--value-max", type=int, default=129,
+                        help="largest N whose γ search is also run by the value iteration")
     parser.add_argument("--hinf-rtols", type=float, nargs="+", default=[1e-4, 1e-6])
     args = parser.parse_args()
     rng = np.random.default_rng(2024)

@@ -6,8 +6,8 @@ solves the same equations (condition 2) with a rate that does not degrade there:
 recursive method of Lanzon, Feng, Anderson & Rotkowitz (IEEE TAC 53(10), 2008, Theorem 3.1
 for the continuous-time ARE with an indefinite quadratic term), written here for the
 discrete-time coupled equations; each step solves one *sign-definite* coupled Riccati (an
-H2 problem of Sect. 6.4.1) by Kleinman's Newton iteration with a direct coupled Lyapunov
-solve.
+H2 problem of Sect. 6.4.1) by Kleinman's Newton iteration, whose coupled Lyapunov equations
+are solved directly (LU) or, above ``DIRECT_LIMIT`` unknowns, by preconditioned GMRES.
 
 **The step.**  Write R_γ(X) for the right-hand side of condition 2 and (F(X), K_w(X)) for its
 saddle-point gains.  At an iterate X_k put Ã_i = A_i + B_iF_i + W_iK_w,i (gains at X_k),
@@ -44,9 +44,13 @@ search returns is always one where conditions 1–3 were verified.
 **What is checked at run time** (a violation ends the solve with ``converged`` False):
 condition 1 at every iterate (by the eigenvalues of γ²I − W_iᵀE_i(X)W_i, as
 :func:`synth.solvers.mjls.hinf_update` does), the mean-square stability of every closed loop
-whose Lyapunov equation Kleinman solves (the same factorization solves
-Y_i = Acl_iᵀE_i(Y)Acl_i + I, and Acl is mean-square stable iff that Y ≻ 0; Costa, Fragoso &
-Marques 2005, Thm 3.9), finite iterates.  Condition 3 and the residual are verified
+whose Lyapunov equation Kleinman solves, finite iterates.  Mean-square stability is *proven*
+for a loop before its Lyapunov solve is used (:func:`mean_square_stable`): a Y with Y ≻ 0
+and Y − ℒ(Y) ≻ 0, both evaluated on the Y computed, implies r_σ(ℒ) < 1 (Costa, Fragoso &
+Marques 2005, Thm 3.9), whether that Y came from the LU (then Y − ℒ(Y) = I up to rounding)
+or from a rough GMRES solve of Y = ℒ(Y) + I; the GMRES iterates are never trusted for it.
+A loop for which no such Y is found is treated as not stabilizing (value steps instead),
+which costs speed, never soundness.  Condition 3 and the residual are verified
 afterwards by :func:`synth.solvers.mjls.hinf_conditions`, as for
 the value iteration.  When Ã is not mean-square stable (always at X_0 = 0 unless A is, and
 at some iterates of a γ below γ*), Kleinman has no stabilizing start and the step is
@@ -61,10 +65,16 @@ Kleinman's inner loop stops when the residual of (★) at its iterate is below
 ``tol`` · max(1, ‖R_γ(X_k)‖_max).  Each γ first takes :func:`value_steps_first` steps of the
 value iteration (:func:`recursive_hinf`).
 
-Cost: each Kleinman step factors the N·n(n+1)/2 square matrix of the coupled Lyapunov
-operator on the upper triangles (:class:`CoupledLyapunov`), so the method is for
-N·n(n+1)/2 ≤ ``DIRECT_LIMIT``; :func:`synth.solvers.mjls.hinf_riccati` takes the value
-iteration above it.
+Cost: up to ``DIRECT_LIMIT`` unknowns N·n(n+1)/2 each Kleinman step factors the square
+matrix of the coupled Lyapunov operator on the upper triangles (:class:`CoupledLyapunov`,
+cubic in N); above it :class:`IterativeLyapunov` runs restarted GMRES on the operator
+Y ↦ Y − ℒ(Y) (one E_i(·) product and two n×n products per mode per step), preconditioned by
+the per-mode Stein equations Y_i − p_iiAcl_iᵀY_iAcl_i = C_i (block Jacobi on the Kronecker
+form).  GMRES's stopping rule, ``GMRES_FRACTION`` · Kleinman's tolerance on the 2-norm
+residual (or a restart that no longer halves it), is a stopping rule only: Kleinman's own
+residual test of (★) decides whether a step is accepted.  Measured (``benchmarks/bench_mjls.py
+--hinf``, n = 6): 18–25 operator products per solve on H2 loops and on worst-case loops with
+r_σ up to 0.97, at N = 24, 48 and 129 (``docs/performance.md``).
 """
 
 from __future__ import annotations
