@@ -86,8 +86,12 @@ import scipy.linalg
 
 from synth.solvers import mjls as core
 
-#: Largest number of unknowns N·n(n+1)/2 of the coupled Lyapunov solve factored densely.
-DIRECT_LIMIT = 1200
+#: Largest number of unknowns N·n(n+1)/2 of the coupled Lyapunov solve factored densely;
+#: GMRES above.  Measured on the γ search of ``benchmarks/bench_mjls.py --hinf`` (n = 6, rtol
+#: 1e-6, CPU): the two equal within 4 % at 84–336 unknowns (N = 4–16), GMRES 0.74× the LU
+#: at 504 (N = 24) and 0.28× at 1008 (N = 48); the LU alone costs 14 ms at 504, 60 ms at
+#: 1008 and 0.9 s at 2709 unknowns (N = 129) against 5–35 ms for a GMRES solve.
+DIRECT_LIMIT = 400
 #: Value-iteration steps of (★) taken when Ã is not mean-square stable (any number keeps
 #: the iterate a lower bound with R_γ(X) ⪰ X; the next step tries Kleinman again).
 VALUE_STEPS = 25
