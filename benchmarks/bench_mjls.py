@@ -168,6 +168,8 @@ def hinf_search(args, rng) -> None:
                 finally:
                     rec.DIRECT_LIMIT = limit
                 cpu[run] = c
+                if run == "recursive":
+                    gamma = found.gamma
                 assert found.conditions.hold
                 label = found.solution.method + ("*" if run == "recursive-forced" else "")
                 ratio = f"{c / cpu['recursive']:10.2f}" if run != "recursive" else ""
@@ -175,7 +177,7 @@ def hinf_search(args, rng) -> None:
                       f"{found.solution.iterations:6d} {found.conditions.residual:9.1e} "
                       f"{wall:8.3f} {c:8.3f} {ratio}", flush=True)
             if rtol == args.hinf_rtols[0] and N >= 24:
-                lyapunov_solves(A, B, W, Q, R, P, found.gamma)
+                lyapunov_solves(A, B, W, Q, R, P, gamma)
 
 
 def main() -> None:
