@@ -130,8 +130,12 @@ def lyapunov_solves(A, B, W, Q, R, P, gamma) -> None:
     C = np.tile(np.eye(n), (N, 1, 1))
     for name, Acl in loops.items():
         radius = core.ms_spectral_radius(Acl, P).value
-        _, c_it, (op, Y) = best_of(lambda: (lambda o: (o, o.solve(C, atol=1e-13 * np.linalg.norm(C))))(
-            rec.IterativeLyapunov.build(Acl, P)), 1)
+
+        def by_gmres():
+            op = rec.IterativeLyapunov.build(Acl, P)
+            return op, op.solve(C, atol=1e-13 * np.linalg.norm(C))
+
+        _, c_it, (op, Y) = best_of(by_gmres, 1)
         _, c_lu, Y_lu = best_of(lambda: rec.CoupledLyapunov.factor(Acl, P).solve(C), 1)
         res = float(np.max(np.abs(Y - rec.lyapunov_map(Acl, P, Y) - C))) / float(np.max(np.abs(Y)))
         gap = float(np.max(np.abs(Y - Y_lu))) / float(np.max(np.abs(Y_lu)))

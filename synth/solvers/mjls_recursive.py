@@ -272,7 +272,8 @@ class IterativeLyapunov:
         return core._sym(y.reshape(N, n, n))
 
 
-def lyapunov_operator(Acl: np.ndarray, P: np.ndarray) -> "CoupledLyapunov | IterativeLyapunov | None":
+def lyapunov_operator(Acl: np.ndarray,
+                      P: np.ndarray) -> "CoupledLyapunov | IterativeLyapunov | None":
     """The direct solve up to ``DIRECT_LIMIT`` unknowns N·n(n+1)/2, GMRES above it (None:
     the preconditioner of :class:`IterativeLyapunov` does not exist)."""
     N, n = Acl.shape[0], Acl.shape[1]
