@@ -16,7 +16,8 @@ and the H∞ γ search of Sect. 6.4.2 (:func:`synth.solvers.mjls.hinf_design`, `
 the same systems with a disturbance input (r = 2), N = 2, 24, 48, 129, to rtol 1e-4 and
 1e-6, by the recursion of H2 Riccatis (:mod:`synth.solvers.mjls_recursive`, the default:
 direct coupled Lyapunov solves up to ``DIRECT_LIMIT`` unknowns, GMRES above), by the same
-recursion forced onto GMRES where the direct solve fits (``recursive/iterative*``), and by
+recursion with the other Lyapunov solve forced (``*``: the LU up to ``--lu-max`` unknowns,
+GMRES from 200), and by
 the value iteration (``method="value"``), with the γ found by each, the γ tried, the steps
 at the final γ and the residual of the game equations there; before it, one coupled Lyapunov
 solve of each size by LU and by GMRES on two loops, the H2-optimal one and the worst-case
@@ -154,9 +155,13 @@ def hinf_search(args, rng) -> None:
           f"{'residual':>9} {'wall s':>8} {'cpu s':>8} {'/rec. cpu':>10}")
     for N, (A, B, W, Q, R, P) in systems.items():
         n = A.shape[1]
-        runs = ["recursive", "recursive-forced", "value"]
-        if rec.lyapunov_solve_kind(N, n) == "iterative" or N * n * (n + 1) // 2 < 200:
-            runs.remove("recursive-forced")       # already GMRES; tiny: LU is the natural one
+        size = N * n * (n + 1) // 2
+        forced = None                             # DIRECT_LIMIT that flips the Lyapunov solve
+        if rec.lyapunov_solve_kind(N, n) == "iterative" and size <= args.lu_max:
+            forced = size                         # the LU where it fits
+        elif rec.lyapunov_solve_kind(N, n) == "direct" and size >= 200:
+            forced = 0                            # GMRES (tiny problems: LU only)
+        runs = ["recursive"] + (["recursive-forced"] if forced is not None else []) + ["value"]
         for rtol in args.hinf_rtols:
             cpu = {}
             for run in runs:
@@ -164,7 +169,7 @@ def hinf_search(args, rng) -> None:
                     continue
                 limit = rec.DIRECT_LIMIT
                 if run == "recursive-forced":
-                    rec.DIRECT_LIMIT = 0
+                    rec.DIRECT_LIMIT = forced
                 try:
                     wall, c, found = best_of(lambda: core.hinf_design(
                         A, B, W, Q, R, P, gmin=0.0, gmax=1e3, rtol=rtol,
@@ -191,6 +196,8 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--hinf", action="store_true", help="time the H∞ γ search instead")
     parser.add_argument("--hinf-sizes", type=int, nargs="+", default=[2, 24, 48, 129])
+    parser.add_argument("--lu-max", type=int, default=1200,
+                        help="largest N·n(n+1)/2 also run with the LU when GMRES is the default")
     parser.add_argument("--value-max", type=int, default=129,
                         help="largest N whose γ search is also run by the value iteration")
     parser.add_argument("--hinf-rtols", type=float, nargs="+", default=[1e-4, 1e-6])
