@@ -205,14 +205,15 @@ def gmres(apply, precondition, b: np.ndarray, x: np.ndarray, atol: float) -> np.
                 H[i, j], H[i + 1, j] = (cs[i] * H[i, j] + sn[i] * H[i + 1, j],
                                         -sn[i] * H[i, j] + cs[i] * H[i + 1, j])
             rho = float(np.hypot(H[j, j], H[j + 1, j]))
+            if rho == 0:                                        # singular on the Krylov space
+                return x
             cs[j], sn[j] = H[j, j] / rho, H[j + 1, j] / rho
             H[j, j], H[j + 1, j] = rho, 0.0
             g[j], g[j + 1] = cs[j] * g[j], -sn[j] * g[j]
             if abs(g[j + 1]) <= atol or exhausted:
                 break
         k = j + 1
-        if k > 0:
-            x = x + scipy.linalg.solve_triangular(H[:k, :k], g[:k]) @ Z[:k]
+        x = x + scipy.linalg.solve_triangular(H[:k, :k], g[:k]) @ Z[:k]
     return x
 
 
