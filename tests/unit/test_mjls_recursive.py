@@ -219,3 +219,19 @@ def test_gamma_search_on_gmres_equals_the_direct_one_and_refuses_below(monkeypat
     below = core.hinf_riccati(A, B, W, Q, R, P, low)
     assert not below.converged or not core.hinf_conditions(
         A, B, W, Q, R, L, P, low, below.X, below.F, below.K_w).hold
+
+
+def test_a_crippled_gmres_never_proves_an_unstable_loop_stable(monkeypatch):
+    monkeypatch.setattr(rec, "GMRES_RESTART", 2)              # two Krylov steps, one restart:
+    monkeypatch.setattr(rec, "GMRES_MAXITER", 1)              # a poor Y, judged on itself
+    rng = np.random.default_rng(24)
+    P = np.array([[0.6, 0.3, 0.1], [0.2, 0.7, 0.1], [0.3, 0.3, 0.4]])
+    verdicts = []
+    for scale in (0.3, 0.6, 1.5, 2.0, 3.0):
+        A = scale * rng.standard_normal((3, 3, 3)) / 3.0
+        radius = core.ms_spectral_radius(A, P).value
+        op = rec.IterativeLyapunov.build(A, P)
+        proven = op is not None and rec.mean_square_stable(op)
+        assert not (proven and radius >= 1)
+        verdicts.append((radius < 1, proven))
+    assert verdicts == [(True, True)] * 3 + [(False, False)] * 2   # r_σ 0.03 … 0.93, 1.9, 6.0
