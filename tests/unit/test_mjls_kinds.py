@@ -308,3 +308,18 @@ def test_riccati_method_key_is_honoured_and_stored(capsys, tmp_path, out):
     Q, R = np.tile(np.eye(2), (2, 1, 1)), np.array([[[1.0]], [[2.0]]])
     assert s_val.search.gammas[0] == 100.0                 # γ max, from X = 0: a plain loop's count
     assert s_val.search.iterations[0] == _value_steps(A, B, W, Q, R, P, 100.0)
+
+
+def test_robot_form_reads_the_riccati_method():
+    """The robot form of ``mjls_hinf`` (``specs/ch6_apa_hinf.yaml``) takes the same key."""
+    from pathlib import Path
+
+    import yaml
+
+    from synth.errors import SpecError
+    from tests.unit.kind_spec_helpers import read, with_changes
+    base = yaml.safe_load((Path(__file__).parents[2] / "specs" / "ch6_apa_hinf.yaml").read_text())
+    assert read(base).riccati_method == "recursive"
+    assert read(with_changes(base, (("synthesis", "riccati_method"), "value"))).riccati_method == "value"
+    with pytest.raises(SpecError, match="synthesis.riccati_method"):
+        read(with_changes(base, (("synthesis", "riccati_method"), "Value")))
