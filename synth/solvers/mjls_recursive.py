@@ -223,10 +223,11 @@ class IterativeLyapunov:
     N·n² unknowns, right-hand side symmetric.
 
     Preconditioner: the per-mode Stein equations with the diagonal term only,
-    Y_i − p_ii Acl_iᵀY_iAcl_i = C_i, i.e. block Jacobi on the Kronecker form, inverted once
-    per operator (N inverses of n²×n² matrices, ``block_inverse``).  When Acl is mean-square
-    stable so is every p_ii Acl_iᵀ(·)Acl_i (a diagonal part of a positive operator has no
-    larger spectral radius), so the blocks are invertible there.  ``matvecs`` counts the
+    Y_i − p_ii Acl_iᵀY_iAcl_i = C_i, i.e. block Jacobi on the Kronecker form (N inverses of
+    n²×n² matrices, ``block_inverse``), computed for the first loop of a Kleinman solve and
+    kept for its later steps.  When Acl is mean-square stable so is every
+    p_ii Acl_iᵀ(·)Acl_i (a diagonal part of a positive operator has no larger spectral
+    radius), so the blocks are invertible there.  ``matvecs`` counts the
     operator products of every solve (for the benchmark).
     """
 
@@ -236,9 +237,14 @@ class IterativeLyapunov:
     matvecs: list
 
     @classmethod
-    def build(cls, Acl: np.ndarray, P: np.ndarray) -> "IterativeLyapunov | None":
+    def build(cls, Acl: np.ndarray, P: np.ndarray,
+              previous: "IterativeLyapunov | None" = None) -> "IterativeLyapunov | None":
         """The operator and its preconditioner; None when a diagonal block is singular or
-        not finite (then Acl is not mean-square stable, or barely)."""
+        not finite (then Acl is not mean-square stable, or barely).  With ``previous`` (the
+        operator of the Kleinman step before, a nearby loop) its preconditioner is kept:
+        any invertible one leaves the solution and the residual tests as they are."""
+        if previous is not None:
+            return cls(Acl, P, previous.block_inverse, previous.matvecs)
         N, n = Acl.shape[0], Acl.shape[1]
         K = np.einsum("iba,idc->iacbd", Acl, Acl).reshape(N, n * n, n * n)
         blocks = np.eye(n * n) - np.diagonal(P)[:, None, None] * K
@@ -273,14 +279,15 @@ class IterativeLyapunov:
         return core._sym(y.reshape(N, n, n))
 
 
-def lyapunov_operator(Acl: np.ndarray,
-                      P: np.ndarray) -> "CoupledLyapunov | IterativeLyapunov | None":
+def lyapunov_operator(Acl: np.ndarray, P: np.ndarray,
+                      previous=None) -> "CoupledLyapunov | IterativeLyapunov | None":
     """The direct solve up to ``DIRECT_LIMIT`` unknowns N·n(n+1)/2, GMRES above it (None:
-    the preconditioner of :class:`IterativeLyapunov` does not exist)."""
+    the preconditioner of :class:`IterativeLyapunov` does not exist); ``previous``: the
+    operator of the Kleinman step before, whose preconditioner GMRES reuses."""
     N, n = Acl.shape[0], Acl.shape[1]
     if N * n * (n + 1) // 2 <= DIRECT_LIMIT:
         return CoupledLyapunov.factor(Acl, P)
-    return IterativeLyapunov.build(Acl, P)
+    return IterativeLyapunov.build(Acl, P, previous)
 
 
 def lyapunov_solve_kind(N: int, n: int) -> str:
@@ -322,8 +329,9 @@ def kleinman(A, B, C, S, P, tol: float) -> H2Step | None:
     N = A.shape[0]
     F = np.zeros((N, B.shape[2], A.shape[1]))
     no_cross = np.zeros(B.shape)
+    op = None
     for j in range(1, KLEINMAN_MAX + 1):
-        op = lyapunov_operator(A + B @ F, P)
+        op = lyapunov_operator(A + B @ F, P, op)
         if op is None or not mean_square_stable(op):
             return None
         Z = op.solve(C + np.swapaxes(F, -1, -2) @ S @ F, atol=GMRES_FRACTION * tol)
