@@ -3,7 +3,9 @@ references: the coupled Lyapunov solve against the dense Kronecker system, its s
 against the eigenvalues of the second-moment operator, Kleinman against the H2 value
 iteration, N = 1 against scipy's discrete ARE with the indefinite weight diag(R, −γ²I) and a
 γ* bisected on it, two modes against the value iteration at tight tolerance and against the
-feasibility boundary of the bounded-real LMIs of :mod:`synth.solvers.mjls_lmi`.
+feasibility boundary of the bounded-real LMIs of :mod:`synth.solvers.mjls_lmi`; the GMRES
+solve above a lowered ``DIRECT_LIMIT`` against the LU and the Kronecker system, its γ search
+against the direct one's, and its stability proof against the second-moment radius.
 """
 
 from __future__ import annotations
