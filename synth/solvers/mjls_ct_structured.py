@@ -34,11 +34,13 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.linalg.lapack import dtrsyl
 
+from synth.solvers.krylov import gmres
+
 #: Relative true residual max|𝓛(P) + Q| / (max|Q| + ‖𝓛‖ max|P|) that :func:`solve_coupled` accepts.
 SOLVE_TOL = 1e-15
 #: GMRES cycle length and the cycles (restarts on the true residual) of :func:`solve_coupled`.
 RESTART, REFINE = 60, 6
-#: Relative preconditioned residual at which one GMRES run stops (refinement does the rest).
+#: Relative preconditioned residual at which one GMRES cycle stops (refinement does the rest).
 GMRES_RTOL = 1e-10
 #: Power-iteration steps of :func:`abscissa_bracket` and its relative bracket width.
 BRACKET_STEPS, BRACKET_RTOL = 60, 1e-6
@@ -97,32 +99,6 @@ class ModeSplit:
         return (self.coupling @ P.reshape(P.shape[0], -1)).reshape(P.shape)
 
 
-def gmres_cycle(matvec, b: np.ndarray, rtol: float, m: int) -> np.ndarray:
-    """One GMRES cycle of at most ``m`` Arnoldi steps (Gram–Schmidt applied twice) for
-    M x = b from x = 0, stopping at ‖Mx − b‖ ≤ ``rtol`` ‖b‖ of the small least-squares problem."""
-    beta = float(np.linalg.norm(b))
-    if beta == 0.0:
-        return np.zeros_like(b)
-    V = np.empty((m + 1, b.size))
-    H = np.zeros((m + 1, m))
-    V[0] = b / beta
-    y = np.zeros(0)
-    for k in range(m):
-        w = matvec(V[k])
-        for _ in range(2):
-            h = V[:k + 1] @ w
-            w = w - h @ V[:k + 1]
-            H[:k + 1, k] += h
-        H[k + 1, k] = float(np.linalg.norm(w))
-        e = np.zeros(k + 2)
-        e[0] = beta
-        y = np.linalg.lstsq(H[:k + 2, :k + 1], e, rcond=None)[0]
-        if np.linalg.norm(H[:k + 2, :k + 1] @ y - e) <= rtol * beta or H[k + 1, k] <= 1e-14 * beta:
-            break
-        V[k + 1] = w / H[k + 1, k]
-    return y @ V[:y.size]
-
-
 def solve_coupled(A: np.ndarray, Lam: np.ndarray, Q: np.ndarray) -> np.ndarray:
     """P with 𝓛(P) = −Q by preconditioned GMRES (module docstring), symmetrized; the true
     residual is refined (restarted) to :data:`SOLVE_TOL`, else LinAlgError."""
@@ -136,7 +112,9 @@ def solve_coupled(A: np.ndarray, Lam: np.ndarray, Q: np.ndarray) -> np.ndarray:
     P = np.zeros(shape)
     R = -Q
     for _ in range(REFINE + 1):
-        dx = gmres_cycle(matvec, split.lyap_inv(R).reshape(-1), GMRES_RTOL, RESTART)
+        rhs = split.lyap_inv(R).reshape(-1)
+        dx = gmres(matvec, rhs, np.zeros_like(rhs), GMRES_RTOL * float(np.linalg.norm(rhs)),
+                   restart=RESTART, max_restarts=1)
         P = P + dx.reshape(shape)
         P = 0.5 * (P + _t(P))
         R = -Q - apply(A, Lam, P)

@@ -85,6 +85,7 @@ import numpy as np
 import scipy.linalg
 
 from synth.solvers import mjls as core
+from synth.solvers.krylov import gmres
 
 #: Largest number of unknowns N·n(n+1)/2 of the coupled Lyapunov solve factored densely;
 #: GMRES above.  Measured on the γ search of ``benchmarks/bench_mjls.py --hinf`` (n = 6, rtol
@@ -166,60 +167,9 @@ def lyapunov_map(Acl: np.ndarray, P: np.ndarray, Y: np.ndarray) -> np.ndarray:
     return np.swapaxes(Acl, -1, -2) @ core.expectation(P, Y) @ Acl
 
 
-def gmres(apply, precondition, b: np.ndarray, x: np.ndarray, atol: float) -> np.ndarray:
-    """Restarted GMRES, right-preconditioned (Saad, *Iterative Methods for Sparse Linear
-    Systems*, 2nd ed. 2003, Alg. 9.5), on vectors: x with ‖b − apply(x)‖₂ ≤ ``atol``, or the
-    last iterate after ``GMRES_MAXITER`` restarts of ``GMRES_RESTART`` steps or once a
-    restart no longer halves the true residual (the rounding floor).
-
-    The Arnoldi basis is orthogonalized by classical Gram–Schmidt applied twice (two matrix
-    products per step), the small least-squares problem by Givens rotations.
-    """
-    m = GMRES_RESTART
-    last = np.inf
-    for _ in range(GMRES_MAXITER):
-        r = b - apply(x)
-        beta = float(np.linalg.norm(r))
-        if not np.isfinite(beta) or beta <= atol or beta > 0.5 * last:
-            return x
-        last = beta
-        V = np.empty((m + 1, b.size))
-        Z = np.empty((m, b.size))
-        H = np.zeros((m + 1, m))
-        cs, sn = np.zeros(m), np.zeros(m)
-        g = np.zeros(m + 1)
-        g[0], V[0] = beta, r / beta
-        for j in range(m):
-            Z[j] = precondition(V[j])
-            w = apply(Z[j])
-            h = V[:j + 1] @ w
-            w -= h @ V[:j + 1]
-            h2 = V[:j + 1] @ w
-            w -= h2 @ V[:j + 1]
-            H[:j + 1, j] = h + h2
-            H[j + 1, j] = float(np.linalg.norm(w))
-            exhausted = H[j + 1, j] == 0                        # the Krylov space is invariant
-            if not exhausted:
-                V[j + 1] = w / H[j + 1, j]
-            for i in range(j):                                  # earlier rotations
-                H[i, j], H[i + 1, j] = (cs[i] * H[i, j] + sn[i] * H[i + 1, j],
-                                        -sn[i] * H[i, j] + cs[i] * H[i + 1, j])
-            rho = float(np.hypot(H[j, j], H[j + 1, j]))
-            if rho == 0:                                        # singular on the Krylov space
-                return x
-            cs[j], sn[j] = H[j, j] / rho, H[j + 1, j] / rho
-            H[j, j], H[j + 1, j] = rho, 0.0
-            g[j], g[j + 1] = cs[j] * g[j], -sn[j] * g[j]
-            if abs(g[j + 1]) <= atol or exhausted:
-                break
-        k = j + 1
-        x = x + scipy.linalg.solve_triangular(H[:k, :k], g[:k]) @ Z[:k]
-    return x
-
-
 @dataclass(frozen=True)
 class IterativeLyapunov:
-    """The coupled Lyapunov equation Y_i = Acl_iᵀE_i(Y)Acl_i + C_i by :func:`gmres` on the
+    """The coupled Lyapunov equation Y_i = Acl_iᵀE_i(Y)Acl_i + C_i by :func:`synth.solvers.krylov.gmres` on the
     N·n² unknowns, right-hand side symmetric.
 
     Preconditioner: the per-mode Stein equations with the diagonal term only,
@@ -275,7 +225,8 @@ class IterativeLyapunov:
         b = C.reshape(-1)
         if atol is None:
             atol = ROUGH_RTOL * float(np.linalg.norm(b))
-        y = gmres(apply, precondition, b, precondition(b), atol)
+        y = gmres(apply, b, precondition(b), atol, restart=GMRES_RESTART,
+                  max_restarts=GMRES_MAXITER, precondition=precondition)
         return core._sym(y.reshape(N, n, n))
 
 

@@ -173,14 +173,6 @@ def test_gmres_lyapunov_solve_equals_the_direct_one():
     assert 0 < op.matvecs[0] <= 60                           # preconditioned: a few dozen
 
 
-def test_gmres_reaches_the_kronecker_solution_of_a_nonsymmetric_system():
-    rng = np.random.default_rng(21)
-    M = np.eye(30) + 0.3 * rng.standard_normal((30, 30)) / np.sqrt(30)
-    b = rng.standard_normal(30)
-    x = rec.gmres(lambda v: M @ v, lambda v: v, b, np.zeros(30), 1e-13)
-    assert np.max(np.abs(x - np.linalg.solve(M, b))) <= 1e-11
-
-
 def _forced_iterative(monkeypatch, N, n):
     monkeypatch.setattr(rec, "DIRECT_LIMIT", N * n * (n + 1) // 2 - 1)   # one unknown too many
 
