@@ -60,6 +60,11 @@ METHODS = ("recursive", "value")
 DENSE_LIMIT = 800
 #: Largest N·n² whose radius is computed densely when ARPACK does not converge.
 DENSE_FALLBACK = 4000
+#: ARPACK's restarts before that fallback.  Where the spectrum clusters at r_σ (the slow
+#: padded states of the sampled output-feedback loops: 0.99962 on ``ch6_paa_pap_of``'s,
+#: 864 unknowns) ARPACK did not converge in 20·N·n² restarts, 23 s of CPU, nor in 2 000
+#: (2.6 s), against 0.7 s for the dense eigenvalues; where it converges it needs a few.
+ARPACK_RESTARTS = 200
 
 
 def _t(M: np.ndarray) -> np.ndarray:
@@ -118,7 +123,7 @@ def ms_spectral_radius(A: np.ndarray, P: np.ndarray) -> SpectralRadius:
     op = LinearOperator((size, size), matvec=matvec, dtype=float)
     v0 = np.tile(np.eye(n).reshape(-1), N)
     try:
-        vals = eigs(op, k=1, which="LM", v0=v0, tol=1e-12, maxiter=20 * size,
+        vals = eigs(op, k=1, which="LM", v0=v0, tol=1e-12, maxiter=ARPACK_RESTARTS,
                     return_eigenvectors=False)
     except ArpackNoConvergence as exc:
         vals = exc.eigenvalues
