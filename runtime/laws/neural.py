@@ -317,17 +317,24 @@ class NeuralHinfLaw(GuardedLaw):
             increment = self._Z_negated.dot(increment)
             d1, d2, d3 = self._sums.dot(zeta * weights).tolist()
             outward = weights.dot(increment)
-        b1, b2, b3 = self.nominal.unchecked_torque(values[0], values[1],
-                                                   (v1 + l1, v2 + l2, v3 + l3),
-                                                   (a1 + m1, a2 + m2, a3 + m3))
-        g1, g2, g3 = (s1 > 0) - (s1 < 0), (s2 > 0) - (s2 < 0), (s3 > 0) - (s3 < 0)
-        bound = self.vsc_gain * math.sqrt(e1 * e1 + e2 * e2 + e3 * e3 + e4 * e4 + e5 * e5
-                                          + e6 * e6)                              # Eq. (4.12)
-        (k11, k12, k13), (k21, k22, k23), (k31, k32, k33) = self._T12_inv_rows
-        torque = [b1 + d1 + f1 - bound * (k11 * g1 + k12 * g2 + k13 * g3),
-                  b2 + d2 + f2 - bound * (k21 * g1 + k22 * g2 + k23 * g3),
-                  b3 + d3 + f3 - bound * (k31 * g1 + k32 * g2 + k33 * g3)]
+        torque = self._torque3(values, (v1 + l1, v2 + l2, v3 + l3), (a1 + m1, a2 + m2, a3 + m3),
+                               (d1, d2, d3), (f1, f2, f3), s1, s2, s3,
+                               e1 * e1 + e2 * e2 + e3 * e3 + e4 * e4 + e5 * e5 + e6 * e6)
         return torque, increment, outward
+
+    def _torque3(self, values, qd_r, qdd_r, network, linear, s1: float, s2: float, s3: float,
+                 error2: float) -> list:
+        """τ of Eq. (4.10) on floats for 3 joints: f0 at (q̇_r, q̈_r) by the arm's torque kernel,
+        plus the ``network`` and ``linear`` terms, minus the bound (4.12) of ‖x̃‖² = ``error2``
+        along T12⁻¹ sgn(s) (sgn 0 at 0, as numpy's)."""
+        b1, b2, b3 = self.nominal.unchecked_torque(values[0], values[1], qd_r, qdd_r)
+        (d1, d2, d3), (f1, f2, f3) = network, linear
+        g1, g2, g3 = (s1 > 0) - (s1 < 0), (s2 > 0) - (s2 < 0), (s3 > 0) - (s3 < 0)
+        bound = self.vsc_gain * math.sqrt(error2)                                 # Eq. (4.12)
+        (k11, k12, k13), (k21, k22, k23), (k31, k32, k33) = self._T12_inv_rows
+        return [b1 + d1 + f1 - bound * (k11 * g1 + k12 * g2 + k13 * g3),
+                b2 + d2 + f2 - bound * (k21 * g1 + k22 * g2 + k23 * g3),
+                b3 + d3 + f3 - bound * (k31 * g1 + k32 * g2 + k33 * g3)]
 
     def _advance21(self, values, weights: list) -> tuple[list, list]:
         """τ of Eq. (4.10) and Θ advanced by one Euler step, projected (4.7) and kept in the
@@ -373,16 +380,9 @@ class NeuralHinfLaw(GuardedLaw):
         if n2 > radius2:                                   # the ball, as clip_to_ball
             scale = math.sqrt(radius2 / n2)
             stepped = [x * scale for x in stepped]
-        b1, b2, b3 = self.nominal.unchecked_torque(values[0], values[1],
-                                                   (v1 + l1, v2 + l2, v3 + l3),
-                                                   (a1 + m1, a2 + m2, a3 + m3))
-        h1, h2, h3 = (s1 > 0) - (s1 < 0), (s2 > 0) - (s2 < 0), (s3 > 0) - (s3 < 0)
-        bound = self.vsc_gain * math.sqrt(e1 * e1 + e2 * e2 + e3 * e3 + e4 * e4 + e5 * e5
-                                          + e6 * e6)                              # Eq. (4.12)
-        (k11, k12, k13), (k21, k22, k23), (k31, k32, k33) = self._T12_inv_rows
-        return [b1 + d1 + f1 - bound * (k11 * h1 + k12 * h2 + k13 * h3),
-                b2 + d2 + f2 - bound * (k21 * h1 + k22 * h2 + k23 * h3),
-                b3 + d3 + f3 - bound * (k31 * h1 + k32 * h2 + k33 * h3)], stepped
+        return self._torque3(values, (v1 + l1, v2 + l2, v3 + l3), (a1 + m1, a2 + m2, a3 + m3),
+                             (d1, d2, d3), (f1, f2, f3), s1, s2, s3,
+                             e1 * e1 + e2 * e2 + e3 * e3 + e4 * e4 + e5 * e5 + e6 * e6), stepped
 
     def advance_floats(self, t: float, values) -> Advance:
         """Torque for this sample and Θ advanced by one Euler step, kept in the region

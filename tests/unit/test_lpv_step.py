@@ -108,19 +108,6 @@ def test_fold_matrix_maps_the_varying_weights_to_all():
     np.testing.assert_array_equal(E @ np.array([1.0, 7.0]), [1.0, 2.0, 7.0, -0.5])
 
 
-def test_state_feedback_control_equals_the_gain():
-    law = runtime.load(ARTIFACTS / "ch3_lpv_sf.h5")
-    rng = np.random.default_rng(4)
-    for _ in range(30):
-        x, rho = 0.05 * rng.standard_normal(6), rng.uniform(law.region.lower, law.region.upper)
-        p = state_feedback_form(law.plant(rho[None]))
-        F = sf_gain(p["B2"], combine(law.basis.values(rho[None]), law.X), p["C1"], p["D12"],
-                    law.state_scaling)[0]
-        want = F @ x
-        assert np.abs(law.control(x, rho) - want).max() <= 1e-13 * np.abs(want).max()
-
-
-
 @pytest.mark.parametrize("constant_H", [True, False])
 def test_state_feedback_control_with_and_without_a_constant_H(constant_H):
     """The robot-derived law's H = G_z + G_x X_D does not depend on ρ (D12ᵀC1 = 0), and the

@@ -27,6 +27,7 @@ from runtime.laws.base import Command, Measurement
 from runtime.laws.lti import ComputedTorqueLaw
 from runtime.sim import _float_step, run
 from synth.show import stored_cases
+from tests.unit.unguarded import Wrapped
 
 ROOT = Path(__file__).resolve().parents[2]
 ARTIFACTS = ROOT / "artifacts"
@@ -99,19 +100,6 @@ def test_output_floats_gives_steps_torque_as_its_list_bit_for_bit():
         want = reference.step(k * law.dt, m)
         assert type(u) is list and np.array_equal(np.array(u), want.u) and status == want.status
         assert np.array_equal(law.outer.state, reference.outer.state)     # the same commit
-
-
-class Wrapped:
-    """Not a GuardedLaw: ``run`` steps it with a Measurement in its general loop."""
-
-    def __init__(self, law):
-        self.law, self.dt = law, law.dt
-
-    def reset(self):
-        self.law.reset()
-
-    def step(self, t, m):
-        return self.law.step(t, m)
 
 
 def limited_law(art):

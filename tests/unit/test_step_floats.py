@@ -19,6 +19,7 @@ from runtime.events import ActuatorFault
 from runtime.laws.base import Measurement
 from runtime.sim import _float_step, run
 from synth.show import stored_cases
+from tests.unit.unguarded import Wrapped
 
 ARTIFACTS = Path(__file__).resolve().parents[2] / "artifacts"
 FLOAT_LAWS = ["ch2_hinf", "ch3_game_hinf", "ch3_game_mixed", "ch4_adaptive", "ch4_neural", "ch3_lpv_sf"]
@@ -90,19 +91,6 @@ def test_step_floats_refuses_a_non_finite_result_with_the_state_unchanged():
     with pytest.raises(MeasurementError, match="non-finite result"):
         law.step_floats(0.0, tuple(values))
     assert law.outer.state == state
-
-
-class Wrapped:
-    """A controller that is not a GuardedLaw: ``run`` gives it a Measurement every sample."""
-
-    def __init__(self, law):
-        self.law, self.dt = law, law.dt
-
-    def reset(self):
-        self.law.reset()
-
-    def step(self, t, m):
-        return self.law.step(t, m)
 
 
 def stored(name):
