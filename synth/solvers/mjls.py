@@ -95,7 +95,8 @@ def second_moment_matrix(A: np.ndarray, P: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class SpectralRadius:
-    """r_σ of ℒ and how it was computed (``dense`` eigenvalues or ``arpack``)."""
+    """r_σ of ℒ and how it was computed (``dense`` eigenvalues, ``arpack``, or ``bracket``: the
+    upper end of a Collatz–Wielandt bracket)."""
 
     value: float
     method: str
@@ -108,6 +109,9 @@ def ms_spectral_radius(A: np.ndarray, P: np.ndarray) -> SpectralRadius:
     Sect. 6.4.2 for A_i + B_iF_i + W_iG_i/γ).  Small problems (N n² ≤ ``DENSE_LIMIT``) use
     all eigenvalues of :func:`second_moment_matrix`; larger ones ARPACK on the operator
     (ℒ is positive on the cone of PSD stacks, so r_σ is its largest-magnitude eigenvalue).
+    Where ARPACK does not converge: the dense eigenvalues up to ``DENSE_FALLBACK``, above it
+    the upper end of a Collatz–Wielandt bracket (``bracket``,
+    :func:`synth.solvers.mjls_radius.radius_bracket`), a certified upper bound.
     """
     N, n = A.shape[0], A.shape[1]
     size = N * n * n
@@ -131,7 +135,12 @@ def ms_spectral_radius(A: np.ndarray, P: np.ndarray) -> SpectralRadius:
             if size <= DENSE_FALLBACK:      # eigenvalues clustered at r_σ (slow padded states)
                 return SpectralRadius(float(np.max(np.abs(np.linalg.eigvals(
                     second_moment_matrix(A, P))))), "dense")
-            raise np.linalg.LinAlgError("ARPACK did not converge on the second-moment operator")
+            from synth.solvers.mjls_radius import radius_bracket      # it imports this module
+            bracket = radius_bracket(A, P)
+            if bracket is None:
+                raise np.linalg.LinAlgError("ARPACK did not converge on the second-moment "
+                                            "operator, and no Collatz–Wielandt bound < ∞ was found")
+            return SpectralRadius(bracket.upper, "bracket")
     return SpectralRadius(float(np.max(np.abs(vals))), "arpack")
 
 
