@@ -2,14 +2,16 @@
 ch6_paa_pap_of_n48.yaml) with the LMI part of the certificate only, to compare its
 simulation indexes (L2, E[τ]) with the one-point-per-phase golden specs.
 
-The kind's full certificate (:func:`synth.methods.mjls_of.certify_mjls_of`) also checks the
-closed loop independently of the LMIs: the generator's abscissa, the bounded-real Riccati
-equations at γ and the achieved norm, on N·(2n)² = 3456 (N = 24) unknowns with dense
-solves (:mod:`synth.solvers.mjls_ct`), which takes far longer than the design.  Here the
-certificate keeps what it checks at the stored variables: every LMI of Sect. 6.5 negative
-(written out densely, :func:`synth.solvers.mjls_of.lmi_max_eigs`) and the controller equal
-to its formulas; by the derivation in :mod:`synth.solvers.mjls_of` that implies the γ bound,
-but the artifact is labelled with ``closed_loop_not_rechecked`` in its notes.
+The kind's full certificate (:func:`synth.methods.mjls_of.certify_mjls_of`, run by
+``synth build`` of these specs: about 150 and 235 s of CPU in all) also checks the closed
+loop independently of the LMIs: the generator's abscissa, the bounded-real Riccati
+equations at γ and the achieved norm, on N·(2n)² = 3456 (N = 24) and 6912 (N = 48)
+unknowns (:mod:`synth.solvers.mjls_ct`).  This script skips them, for a quicker look at the
+indexes: its certificate keeps what it checks at the stored variables, every LMI of
+Sect. 6.5 negative (written out densely, :func:`synth.solvers.mjls_of.lmi_max_eigs`) and the
+controller equal to its formulas; by the derivation in :mod:`synth.solvers.mjls_of` that
+implies the γ bound, but the artifact is labelled with ``closed_loop_not_rechecked`` in its
+notes.
 
 Run: ``PYTHONPATH=. python benchmarks/bench_mjls_of_run.py benchmarks/specs/ch6_apa_of_n24.yaml
 --out /tmp/of24``.

@@ -1,9 +1,10 @@
 # Benchmark: ch6_paa_pap_of at the book's 8 linearization points per control phase (N = 48
 # Markov states, sector 7.5 deg over the reference ranges, Sect. 6.6.1); everything else
-# as specs/ch6_paa_pap_of.yaml.  Its LMIs solve (stage 2's re-solve at the point's scale
-# fails, the gains are then the central ones, docs/results.md "N = 48"); build it with
-# benchmarks/bench_mjls_of_run.py (LMI checks only): `synth build` would also run the
-# certificate's dense closed-loop checks (mjls_ct) on 48 * 12^2 unknowns.
+# as specs/ch6_paa_pap_of.yaml.  `synth build` of it designs (stage 2's re-solve at the
+# point's scale fails and is re-solved at each LMI's own scale, docs/results.md "N = 48")
+# and runs the full certificate (the closed-loop checks of mjls_ct on 48 * 12^2 unknowns by
+# the structured solves, the sampled loop's r_sigma by a Collatz-Wielandt bracket): about
+# 235 s of CPU in all, too long for a golden spec.
 # Sect. 6.6.5: H-infinity output-feedback Markovian control of the UARM for the fault
 # sequence AAA-PAA-PAP (joint 1 free at 2.5 s, joint 3 at 3.0 s), the LMIs of Sect. 6.5 with
 # the book's rates, proportional-only gains, alpha = beta = 10 and q(T) = (20, -20, 15) deg;
