@@ -186,3 +186,20 @@ def test_the_bundled_campaign_reads_against_its_golden_artifact():
     assert campaign.case == "joint2_free_at_2p2s" and len(jobs) == 100
     assert all(1.5 <= j.fault_time <= 3.0 and j.fault_joint in (1, 2, 3) and 0.0 <= j.payload <= 0.2
                for j in jobs)
+
+
+BUNDLED_N10 = sorted((REPO / "campaigns").glob("ch6_*_n10.yaml"))
+
+
+@pytest.mark.parametrize("path", BUNDLED_N10, ids=lambda p: p.stem)
+def test_the_table_campaigns_read_against_their_artifacts(path):
+    """The N = 10 campaigns of Tables 6.5-6.6 name a stored case of their artifact (a golden,
+    or the benchmark build they say to make first) and draw 10 runs with the payload in
+    [0, 0.02] kg and a noise seed each."""
+    artifact = yaml.safe_load(path.read_text())["artifact"]
+    if not (path.parent / artifact).exists():
+        assert artifact.startswith("../benchmarks/out/")       # built by the benchmark only
+        pytest.skip(f"{artifact} is built by its benchmark spec")
+    jobs = load_campaign(path).jobs()
+    assert len(jobs) == 10 and len({j.noise_seed for j in jobs}) == 10
+    assert all(0.0 <= j.payload <= 0.02 and j.noise_std == 1e-4 for j in jobs)
