@@ -34,6 +34,7 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.linalg.lapack import dtrsyl
 
+from synth.solvers.cone_bounds import Bracket, Narrowing, collatz_wielandt
 from synth.solvers.krylov import gmres
 
 #: Relative true residual max|𝓛(P) + Q| / (max|Q| + ‖𝓛‖ max|P|) that :func:`solve_coupled` accepts.
@@ -126,27 +127,6 @@ def solve_coupled(A: np.ndarray, Lam: np.ndarray, Q: np.ndarray) -> np.ndarray:
     raise np.linalg.LinAlgError("the coupled Lyapunov equation did not converge under GMRES")
 
 
-@dataclass(frozen=True)
-class Bracket:
-    """lower ≤ α(𝓛) ≤ upper, both Collatz–Wielandt bounds (module docstring), after ``steps``
-    power-iteration steps."""
-
-    lower: float
-    upper: float
-    steps: int
-
-
-def collatz_wielandt(A: np.ndarray, Lam: np.ndarray, Y: np.ndarray) -> tuple[float, float] | None:
-    """(μ, ν) with μY ⪯ 𝓛(Y) ⪯ νY, or None if Y is not positive definite."""
-    try:
-        L = np.linalg.cholesky(Y)
-    except np.linalg.LinAlgError:
-        return None
-    M = np.linalg.solve(L, _t(np.linalg.solve(L, apply(A, Lam, Y))))
-    w = np.linalg.eigvalsh(0.5 * (M + _t(M)))
-    return float(np.min(w)), float(np.max(w))
-
-
 def abscissa_bracket(A: np.ndarray, Lam: np.ndarray, rtol: float = BRACKET_RTOL,
                      steps: int = BRACKET_STEPS, first_only: bool = False) -> Bracket:
     """Enclose α(𝓛) (module docstring).  The first shift is s = 0 (the Lyapunov certificate);
@@ -156,12 +136,12 @@ def abscissa_bracket(A: np.ndarray, Lam: np.ndarray, rtol: float = BRACKET_RTOL,
     successful step (the verdict α < 0 or not, without the value)."""
     N, n = A.shape[0], A.shape[1]
     eye = np.broadcast_to(np.eye(n), (N, n, n)).copy()
-    lo, up, s, X, k = -np.inf, np.inf, 0.0, eye, 0
-    width, narrowed_at = np.inf, 0
+    s, X, k = 0.0, eye, 0
+    bracket = Narrowing(rtol, BRACKET_STALL)
     for k in range(1, steps + 1):
         try:
             Y = solve_coupled(A - 0.5 * s * np.eye(n), Lam, X)
-            cw = collatz_wielandt(A, Lam, Y)
+            cw = collatz_wielandt(Y, apply(A, Lam, Y))
         except np.linalg.LinAlgError:
             cw = None
         if cw is None:
@@ -170,13 +150,8 @@ def abscissa_bracket(A: np.ndarray, Lam: np.ndarray, rtol: float = BRACKET_RTOL,
             mu0 = float(np.max(np.linalg.eigvalsh(A + _t(A))))
             s = mu0 + 1e-3 * abs(mu0) + 1e-12     # 𝓛 − s is Hurwitz: α ≤ mu0 < s
             continue
-        lo, up = max(lo, cw[0]), min(up, cw[1])
-        if first_only or up - lo <= rtol * max(abs(up), abs(lo)):
-            break
-        if up - lo < 0.9 * width:
-            width, narrowed_at = up - lo, k
-        elif k - narrowed_at >= BRACKET_STALL:
+        if bracket.done(k, cw) or first_only:
             break
         X = Y / np.max(np.linalg.eigvalsh(Y))
-        s = min(s, up + 0.1 * (up - lo))
-    return Bracket(lo, up, k)
+        s = min(s, bracket.upper + 0.1 * (bracket.upper - bracket.lower))
+    return Bracket(bracket.lower, bracket.upper, k)

@@ -20,11 +20,9 @@ stable here; the bracket then does not exist (None) and the caller decides.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-from synth.solvers import mjls as core
+from synth.solvers.cone_bounds import Bracket, Narrowing, collatz_wielandt
 from synth.solvers.mjls_recursive import lyapunov_map, lyapunov_operator
 
 #: Power-iteration steps and the relative width at which the bracket stops.
@@ -35,27 +33,7 @@ STALL = 5
 SOLVE_RTOL = 1e-10
 
 
-@dataclass(frozen=True)
-class RadiusBracket:
-    """lower ≤ r_σ(ℒ) ≤ upper after ``steps`` power-iteration steps."""
-
-    lower: float
-    upper: float
-    steps: int
-
-
-def collatz_wielandt(A: np.ndarray, P: np.ndarray, Y: np.ndarray) -> tuple[float, float] | None:
-    """(μ, ν) with μY ⪯ ℒ(Y) ⪯ νY, or None if Y is not positive definite."""
-    try:
-        L = np.linalg.cholesky(Y)
-    except np.linalg.LinAlgError:
-        return None
-    M = np.linalg.solve(L, np.swapaxes(np.linalg.solve(L, lyapunov_map(A, P, Y)), -1, -2))
-    w = np.linalg.eigvalsh(core._sym(M))
-    return float(np.min(w)), float(np.max(w))
-
-
-def radius_bracket(A: np.ndarray, P: np.ndarray) -> RadiusBracket | None:
+def radius_bracket(A: np.ndarray, P: np.ndarray) -> Bracket | None:
     """Enclose r_σ(ℒ) of x(k+1) = A_θ(k) x(k) (module docstring), from Y = (I − ℒ)⁻¹(I),
     until the bracket is ``RTOL`` wide or stops narrowing; None when no step gives a Y ≻ 0
     (the loop is then not shown mean-square stable)."""
@@ -64,18 +42,13 @@ def radius_bracket(A: np.ndarray, P: np.ndarray) -> RadiusBracket | None:
     if op is None:
         return None
     X = np.tile(np.eye(n), (N, 1, 1))
-    lower, upper, width, narrowed_at, k = -np.inf, np.inf, np.inf, 0, 0
+    bracket, k = Narrowing(RTOL, STALL), 0
     for k in range(1, STEPS + 1):
         Y = op.solve(X, atol=SOLVE_RTOL * float(np.linalg.norm(X)))
-        bounds = collatz_wielandt(A, P, Y) if np.all(np.isfinite(Y)) else None
+        bounds = collatz_wielandt(Y, lyapunov_map(A, P, Y)) if np.all(np.isfinite(Y)) else None
         if bounds is None:
             break
-        lower, upper = max(lower, bounds[0]), min(upper, bounds[1])
-        if upper - lower <= RTOL * abs(upper):
-            break
-        if upper - lower < 0.9 * width:
-            width, narrowed_at = upper - lower, k
-        elif k - narrowed_at >= STALL:
+        if bracket.done(k, bounds):
             break
         X = Y / np.max(np.linalg.eigvalsh(Y))
-    return RadiusBracket(lower, upper, k) if np.isfinite(upper) else None
+    return Bracket(bracket.lower, bracket.upper, k) if np.isfinite(bracket.upper) else None
