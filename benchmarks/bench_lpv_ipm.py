@@ -116,6 +116,11 @@ def _fresh(fn, *args):
         return ex.submit(fn, *args).result()
 
 
+def _relative_changes(now: dict, before: dict) -> str:
+    """|now − before| / |before| of each of :data:`FIGURES`, side by side."""
+    return "  ".join(f"{abs(now[k] - before[k]) / abs(before[k]):.1e}" for k in FIGURES)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--L", type=int, nargs="+", default=[5, 15])
@@ -141,7 +146,7 @@ def main():
           " γ  γ_opt  max‖F‖  max cond X | certificate")
     for r in rows:
         p, t = r["previous"], r["today"]
-        moved = "  ".join(f"{abs(t[k] - p[k]) / abs(p[k]):.1e}" for k in FIGURES)
+        moved = _relative_changes(t, p)
         print(f"{r['L']:2d} | {t['gamma']:.8f}  {t['gamma_opt']:.8f} | {moved} |"
               f" {'passed' if t['passed'] else 'FAILED'} ({t['status']})")
     ended = [r for r in rows if "to_the_end" in r]
@@ -151,7 +156,7 @@ def main():
               " γ  γ_opt  max‖F‖  max cond X | statuses (solved to the end)")
         for r in ended:
             e, t = r["to_the_end"], r["today"]
-            moved = "  ".join(f"{abs(t[k] - e[k]) / abs(e[k]):.1e}" for k in FIGURES)
+            moved = _relative_changes(t, e)
             print(f"{r['L']:2d} | {e['wall']:23.3f} {e['cpu']:6.3f} |"
                   f" {e['wall'] / t['wall']:18.2f} {e['cpu'] / t['cpu']:4.2f} | {moved} |"
                   f" {e['status']}")
