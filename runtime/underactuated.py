@@ -397,8 +397,13 @@ class PhaseTorqueMap:
         return solve_small(block, mass.T[self.ar_t]).T
 
     def __call__(self, mass: np.ndarray, bias: np.ndarray, qdd_c: np.ndarray) -> np.ndarray:
+        return self.reduce(mass, mass[self.columns] @ qdd_c + bias)  # [M_ac; M_uc] q̈_c + [b_a; b_u]
+
+    def reduce(self, mass: np.ndarray | None, y: np.ndarray) -> np.ndarray:
+        """τ (n,) with τ_a = y_a − K y_u (K = M_ar M_ur⁻¹ at ``mass``), zero elsewhere: the
+        second block row of a torque y (n,) eliminated.  ``mass`` is only read when the phase
+        has free passive joints (None will do otherwise)."""
         tau = np.zeros(self.n)
-        y = mass[self.columns] @ qdd_c + bias                  # [M_ac; M_uc] q̈_c + [b_a; b_u]
         if self.u.size:
             tau[self.a] = y[self.a] - self.coupling(mass) @ y[self.u]
         else:
@@ -640,6 +645,61 @@ def quasi_lpv_torque(model, phase: Phase, q, qd, qd_ref_c, qdd_ref_c, u) -> np.n
                                + r.C @ np.asarray(qd_ref_c, float)
                                + r.D @ qd[list(phase.remaining)] + r.F + r.G)
     return tau
+
+
+class QuasiLPVTorque:
+    """The torque (5.6) of one phase with its index arrays built once: the per-sample form of
+    :func:`quasi_lpv_torque` for a law that has checked its inputs itself.
+
+    Parameters
+    ----------
+    phase : Phase
+
+    Notes
+    -----
+    Substituting M̄0, C̄0, D̄0, F̄0, Ḡ0 of Eq. (5.3) into (5.6) regroups it as τ_a = y_a − K y_u
+    with K = M_ar M_ur⁻¹ and the full-arm torque
+
+        y = M(q) α + C(q, q̇) v + F(q̇) + G(q),   α_c = q̈_c^d + ū, v_c = q̇_c^d, v_r = q̇_r,
+
+    α and v zero elsewhere (the locked joints and the remaining ones' accelerations): one call
+    of the arm's ``unchecked_torque`` kernel (Property 4.1's M a + C v + F + G) where the
+    model has it, and M only for K when the phase has free passive joints.  The same sums
+    in another order: equal to :func:`quasi_lpv_torque` to rounding
+    (``tests/unit/test_underactuated_model.py``).
+    """
+
+    __slots__ = ("n", "controlled", "remaining", "reduce", "needs_mass")
+
+    def __init__(self, phase: Phase):
+        self.n = phase.n
+        self.controlled, self.remaining = tuple(phase.controlled), tuple(phase.remaining)
+        torque_map = phase_torque_map(phase)
+        self.reduce, self.needs_mass = torque_map.reduce, bool(torque_map.u.size)
+
+    def __call__(self, model, q: np.ndarray, qd: np.ndarray, qd_ref_c: np.ndarray,
+                 qdd_ref_c: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """τ (n,) of (5.6) at q, q̇ (float arrays (n,), q̇ zero at the locked joints) for the
+        reference q̇_c^d, q̈_c^d and the input ū (float arrays (n_c,))."""
+        v, a = [0.0] * self.n, [0.0] * self.n
+        for j, rate, acc in zip(self.controlled, qd_ref_c.tolist(), (qdd_ref_c + u).tolist()):
+            v[j], a[j] = rate, acc
+        qd_list = qd.tolist()
+        for j in self.remaining:
+            v[j] = qd_list[j]
+        kernel = getattr(model, "unchecked_torque", None)
+        if kernel is not None:
+            y = np.array(kernel(q.tolist(), qd_list, v, a))
+        else:
+            y = (model.mass_matrix(q) @ np.array(a) + model.coriolis_matrix(q, qd) @ np.array(v)
+                 + model.friction_torque(qd) + model.gravity_torque(q))
+        return self.reduce(model.mass_matrix(q) if self.needs_mass else None, y)
+
+
+@lru_cache(maxsize=256)
+def quasi_lpv_torque_map(phase: Phase) -> QuasiLPVTorque:
+    """The :class:`QuasiLPVTorque` of ``phase``, built once per phase."""
+    return QuasiLPVTorque(phase)
 
 
 # ---------------------------------------------------------------------------- schedule

@@ -36,7 +36,7 @@ from runtime.lpv_plant import ExpressionBasis
 from runtime.stored import robot_from_group
 from runtime.supervisors import Supervisor, by_phase
 from runtime.underactuated import (Phase, PhaseLPVPlant, PhaseReference, SingularCoupling,
-                                   phase_from_roles, phase_torque_map, quasi_lpv_torque,
+                                   phase_from_roles, phase_torque_map, quasi_lpv_torque_map,
                                    solve_small)
 
 
@@ -220,6 +220,7 @@ class PhaseLMILaw(PhaseLaw):
         self.rho_index = np.array(rho_states, dtype=np.intp)
         self.rate_known = self.rho_index < n_c
         self.rate_index = np.where(self.rate_known, self.rho_index + n_c, 0)
+        self.torque_of = quasi_lpv_torque_map(phase)                                # (5.6)
         super().__init__(nominal, phase, durations, setpoint, dt, torque_limit)
 
     def torque(self, m, qd, q_d, qd_d, qdd_d):
@@ -227,7 +228,7 @@ class PhaseLMILaw(PhaseLaw):
         x = np.concatenate([m.q[c] - q_d, m.qd[c] - qd_d])                        # (5.4)
         rho, _, clamped = self.region.admit(x[self.rho_index], x[self.rate_index], self.rate_known)
         u = self.scheduled.control(x, rho)
-        tau = quasi_lpv_torque(self.nominal, self.phase, m.q, qd, qd_d, qdd_d, u)   # (5.6)
+        tau = self.torque_of(self.nominal, m.q, qd, qd_d, qdd_d, u)                 # (5.6)
         return tau, {"clamped": float(clamped)}
 
 

@@ -21,6 +21,7 @@ from runtime.underactuated import (CONTROLLED, LOCKED as ROLE_LOCKED, REMAINING,
                                    checked_configuration, configurations, control_phases,
                                    passive_joints, passive_reduced_dynamics, phase_count,
                                    phase_from_roles, phase_torque, quasi_lpv, quasi_lpv_torque,
+                                   quasi_lpv_torque_map,
                                    reduced_dynamics, settled, skew_partition)
 
 #: Tables 6.1 and 6.2: controlled joints (1-based) of each phase, in phase order.
@@ -164,6 +165,33 @@ def test_reduced_dynamics_5_3_and_quasi_lpv_5_5(phase):
         xdot_lower = _full_model_qdd(model, phase, q, qd, tau)[c] - qdd_ref
         np.testing.assert_allclose(xdot_lower, (lpv.A @ x + lpv.B @ u)[len(c):], atol=1e-10)
         np.testing.assert_array_equal(lpv.A[:len(c), len(c):], np.eye(len(c)))
+
+
+class _NumpyOnly:
+    """ARM's M, C, F, G without its float torque kernel (the protocol's methods only)."""
+
+    def __init__(self, arm):
+        self.n, self.mass_matrix, self.coriolis_matrix = arm.n, arm.mass_matrix, arm.coriolis_matrix
+        self.friction_torque, self.gravity_torque = arm.friction_torque, arm.gravity_torque
+
+
+@pytest.mark.parametrize("phase", PHASES3 + _phases_of(["APAAP", "PPAAP"]), ids=lambda p: p.name)
+def test_regrouped_torque_5_6_equals_the_reduced_form(phase):
+    """The law's per-sample torque (y = M α + C v + F + G by the arm's kernel, then the second
+    block row eliminated) equals quasi_lpv_torque's τ_a = M̄0(q̈_c^d + ū) + C̄0 q̇_c^d + D̄0 q̇_r +
+    F̄0 + Ḡ0 to rounding, with and without the kernel, and is zero outside the active joints."""
+    model = ARM if phase.n == 3 else ARM5
+    rng = np.random.default_rng(29 + phase.index)
+    fast = quasi_lpv_torque_map(phase)
+    for arm in (model, _NumpyOnly(model)):
+        for _ in range(6):
+            q, qd = _state(rng, phase.n)
+            qd[list(phase.locked)] = 0.0
+            qd_ref, qdd_ref, u = (rng.normal(0.0, 2.0, len(phase.controlled)) for _ in range(3))
+            reference = quasi_lpv_torque(model, phase, q, qd, qd_ref, qdd_ref, u)
+            tau = fast(arm, q, qd, qd_ref, qdd_ref, u)
+            np.testing.assert_allclose(tau, reference, rtol=0, atol=1e-12 * np.abs(reference).max())
+            assert np.all(tau[[j for j in range(phase.n) if j not in phase.active]] == 0.0)
 
 
 @pytest.mark.parametrize("phase", PHASES3, ids=lambda p: p.name)
