@@ -25,6 +25,7 @@ from synth.problems.markov_robot import robot_simulation, store_robot_markov
 from synth.scenario_spec import SimulationPlan
 from synth.solvers import mjls as dt_core
 from synth.solvers import mjls_ct as ct
+from synth.lti import StateSpace, zoh
 from synth.solvers.lmi_core import SOLVERS
 from synth.solvers.mjls_of import (Balance, OFDesign, balance_of, balanced, closed_loop, controller,
                                    lmi_max_eigs, output_feedback, unbalanced_controller)
@@ -91,11 +92,11 @@ def read_mjls_of(spec: Spec) -> MJLSOFProblem:
 
 def discretize(Ac, Bc, Cc, dt: float):
     """Zero-order-hold realization of each mode's controller (y held over the period):
-    (Ad, Bd, Cd) stacks."""
-    from scipy.signal import cont2discrete      # here: importing scipy.signal costs ~1 s
-    out = [cont2discrete((a, b, c, np.zeros((c.shape[0], b.shape[1]))), dt, method="zoh")[:3]
+    (Ad, Bd, Cd) stacks, by :func:`synth.lti.zoh` (scipy.signal's ``cont2discrete``
+    exponential, bit for bit, without its 1–3 s import)."""
+    out = [zoh(StateSpace(a, b, c, np.zeros((c.shape[0], b.shape[1]))), dt)
            for a, b, c in zip(Ac, Bc, Cc)]
-    return tuple(np.stack([o[k] for o in out]) for k in range(3))
+    return tuple(np.stack([getattr(o, k) for o in out]) for k in "ABC")
 
 
 def solve_mjls_of(problem: MJLSOFProblem) -> MJLSOFSolution:
@@ -112,12 +113,11 @@ def sampled_loop(model: ContinuousMarkovModel, Ad, Bd, Cd, dt: float):
     """The sampled loop the runtime closes: the plant held over dt (zero-order hold of
     (A_i, B_i)), the discrete controller, and the transition matrix expm(Λ dt) of θ at the
     samples (mode constant within a period): (A_cl stack, P)."""
-    from scipy.signal import cont2discrete      # here: importing scipy.signal costs ~1 s
     N, n = model.A.shape[0], model.A.shape[1]
-    plant = [cont2discrete((a, b, np.eye(n), np.zeros((n, b.shape[1]))), dt, method="zoh")[:2]
+    plant = [zoh(StateSpace(a, b, np.eye(n), np.zeros((n, b.shape[1]))), dt)
              for a, b in zip(model.A, model.B)]
-    Ap = np.stack([p[0] for p in plant])
-    Bp = np.stack([p[1] for p in plant])
+    Ap = np.stack([p.A for p in plant])
+    Bp = np.stack([p.B for p in plant])
     A = np.concatenate([np.concatenate([Ap, Bp @ Cd], axis=2),
                         np.concatenate([Bd @ model.C2, Ad], axis=2)], axis=1)
     return A, sla.expm(model.Lambda * dt)
