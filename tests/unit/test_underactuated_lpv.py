@@ -122,3 +122,31 @@ def test_published_phase_index_out_of_range_is_refused(small_design):
     root.get("problem/published").items["phases"] = np.array([0, 2], np.int64)
     with pytest.raises(ArtifactError, match=r"published/phases' = \[0, 2\] must be distinct"):
         KINDS["underactuated_lpv"].load(Artifact("memory", root))
+
+
+def test_each_phase_law_commands_the_torque_5_6_of_its_gain(small_design):
+    """Each phase's law (loaded from the artifact) commands the torque (5.6) of
+    ``runtime.underactuated.quasi_lpv_torque`` for its own ū = F(ρ) x̃_c (ρ clamped to the
+    certified box) and its planned reference, to 1e-12 of the torque, at random states with
+    the locked joints' velocities as measured (the law zeroes them)."""
+    from runtime.laws.base import Measurement
+    from runtime.underactuated import quasi_lpv_torque
+
+    supervisor = runtime.controller_from_artifact(Artifact("memory", _stored(*small_design)))
+    rng = np.random.default_rng(5)
+    for law in supervisor.bank.values():
+        c = law.controlled
+        for _ in range(5):
+            q, qd = rng.uniform(0.0, 0.4, 3), rng.normal(0.0, 0.3, 3)
+            m = Measurement(q, qd, np.zeros(3), np.zeros(3), np.zeros(3),
+                            configuration=law.phase.configuration)
+            law.reset()
+            command = law.step(0.1, m)
+            _, q_d, qd_d, qdd_d, qd_held = law.sample(0.1, m)
+            x = np.concatenate([q[c] - q_d, qd[c] - qd_d])
+            rho, _, _ = law.region.admit(x[law.rho_index], x[law.rate_index], law.rate_known)
+            u = law.scheduled.control(x, rho)
+            reference = quasi_lpv_torque(law.nominal, law.phase, q, qd, qd_d, qdd_d, u)
+            assert np.all(qd_held[list(law.phase.locked)] == 0.0)
+            np.testing.assert_allclose(command.u, reference, rtol=0,
+                                       atol=1e-12 * np.abs(reference).max())
