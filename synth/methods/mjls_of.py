@@ -20,12 +20,12 @@ import scipy.linalg as sla
 
 from runtime.artifact import Artifact, Group
 from runtime.layouts import LAYOUTS
+from synth.lti import StateSpace, zoh
 from synth.problems.markov import ContinuousMarkovModel, read_continuous_model
 from synth.problems.markov_robot import robot_simulation, store_robot_markov
 from synth.scenario_spec import SimulationPlan
 from synth.solvers import mjls as dt_core
 from synth.solvers import mjls_ct as ct
-from synth.lti import StateSpace, zoh
 from synth.solvers.lmi_core import SOLVERS
 from synth.solvers.mjls_of import (Balance, OFDesign, balance_of, balanced, closed_loop, controller,
                                    lmi_max_eigs, output_feedback, unbalanced_controller)
