@@ -39,6 +39,14 @@ ADVICE = ("Raise gamma (the H-infinity level imposed), or check that every mode 
           "stabilizable for every transition matrix of the polytope.")
 #: Relative tolerance of the certificate's ζ ≥ J₂ and X_i ⪰ S_i⁻¹ checks (solver accuracy).
 CHECK_RTOL = 1e-6
+#: Clarabel's options for these LMIs, over ``lmi_core.STAGE1_OPTIONS``: unlike the LPV LMIs
+#: there, each LMI here has a sparsity pattern of its own that chordal decomposition splits
+#: into smaller cones (the coupling LMI is an arrow, [Z_i, ·] with diag(S_j): cliques of size
+#: 2n instead of (support + 1) n; the bounded-real LMI has zero blocks at (γ²I, S), (I, γ²I)
+#: and (I, Z)).  On the 24-mode robot model (``specs/ch6_apa_mixed.yaml``) Clarabel's solve
+#: takes 9.8 s of CPU instead of 21.9 s (28 iterations instead of 24), ζ moving by 6.3e-5
+#: relative (docs/performance.md).
+CLARABEL_OPTIONS = {"chordal_decomposition_enable": True}
 
 
 @dataclass(frozen=True)
@@ -137,7 +145,7 @@ def mixed_h2_hinf(model: MarkovModel, gamma: float, *, margin: float = 1e-7,
     cost[lay.X] = trace_w.reshape(-1)
     res = solve_two_stage(lmi_groups(stacks), lay.nv, cost1=cost, bounds1=[], margin=margin,
                           what=f"mixed H2/H-infinity LMIs (Sect. 6.4.3) at gamma = {gamma:g}",
-                          solver=solver, advice=ADVICE)
+                          solver=solver, solver_options=CLARABEL_OPTIONS, advice=ADVICE)
     # back to the model's coordinates: S = T S̄ Tᵀ/γ², Y = Ȳ Tᵀ/γ², X = γ² T⁻ᵀ X̄ T⁻¹
     outer = d[:, None] * d[None, :]
     S = from_coords(res.v[lay.S], lay.E, N) * outer / gamma ** 2
