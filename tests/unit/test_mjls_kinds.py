@@ -323,3 +323,25 @@ def test_robot_form_reads_the_riccati_method():
     assert read(with_changes(base, (("synthesis", "riccati_method"), "value"))).riccati_method == "value"
     with pytest.raises(SpecError, match="synthesis.riccati_method"):
         read(with_changes(base, (("synthesis", "riccati_method"), "Value")))
+
+
+def test_mixed_lmis_with_chordal_decomposition_reach_the_same_optimum(monkeypatch):
+    """The mixed LMIs of specs/mjls_mixed_two_mode.yaml solved by Clarabel with its chordal
+    decomposition (``mjls_lmi.CLARABEL_OPTIONS``) and without it: the same ζ to the stage's
+    relative gap (1e-6, so 1e-4 here), and both designs pass the a-posteriori checks, whose
+    J₂ is the closed loop's own Gramian cost (ζ ≥ J₂ at every vertex)."""
+    from pathlib import Path
+    from synth.kinds import KINDS
+    from synth.solvers import mjls_lmi
+    from synth.spec import load_spec
+    problem = KINDS["mjls_mixed"].read_problem(load_spec(
+        Path(__file__).resolve().parents[2] / "specs" / "mjls_mixed_two_mode.yaml"))
+    model, gamma = problem.model, problem.gamma
+    chordal = mjls_lmi.mixed_h2_hinf(model, gamma, margin=problem.margin, solver="clarabel")
+    monkeypatch.setattr(mjls_lmi, "CLARABEL_OPTIONS", {})
+    plain = mjls_lmi.mixed_h2_hinf(model, gamma, margin=problem.margin, solver="clarabel")
+    assert chordal.zeta == pytest.approx(plain.zeta, rel=1e-4)
+    for design in (chordal, plain):
+        check = mjls_lmi.mixed_check(model, gamma, design)
+        assert all(check.checks.values()), check.checks
+        assert check.figures["h2_cost"] <= design.zeta * (1 + 1e-6)
