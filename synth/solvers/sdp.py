@@ -272,6 +272,31 @@ def bound_batch(bounds, nv: int) -> BlockBatch | None:
     return BlockBatch(np.array(f0).reshape(-1, 1, 1), np.array(coef).T)
 
 
+#: Block size from which :func:`_lower_inverse` substitutes by rows instead of calling
+#: numpy's general inverse (LU with an identity right-hand side): 2.3× faster on the
+#: (100, 12, 12) factors of the Sect. 3.5.3 problem, 3× on (125, 24, 24); slower below.
+ROW_SUBSTITUTION_SIZE = 8
+
+
+def _lower_inverse(L: np.ndarray) -> np.ndarray:
+    """L_k⁻¹ for a batch of nonsingular lower-triangular blocks (K, s, s).
+
+    From :data:`ROW_SUBSTITUTION_SIZE` on, by forward substitution on the rows of
+    L X = I, batched over the blocks: row i of X is (e_i − Σ_{j<i} L_ij X_j) / L_ii, one
+    batched product per row (backward stable like LAPACK's triangular inverse).
+    """
+    K, s, _ = L.shape
+    if s < ROW_SUBSTITUTION_SIZE:
+        return np.linalg.inv(L)
+    X = np.zeros_like(L)
+    d = 1.0 / np.diagonal(L, axis1=-2, axis2=-1)
+    for i in range(s):
+        row = -np.einsum("kj,kjl->kl", L[:, i, :i], X[:, :i, :]) if i else np.zeros((K, s))
+        row[:, i] += 1.0
+        X[:, i, :] = row * d[:, i, None]
+    return X
+
+
 def _sym(W: np.ndarray) -> np.ndarray:
     return 0.5 * (W + np.swapaxes(W, -1, -2))
 
@@ -282,45 +307,54 @@ def _alpha(W: np.ndarray) -> float:
     return 1e6 if lam >= -1e-6 else -1.0 / lam
 
 
-def _max_step(S: np.ndarray, L_inv: np.ndarray, dS: np.ndarray) -> float:
-    """Largest α (capped at 1e6) with S + α dS ⪰ 0 for every block, S = LLᵀ ≻ 0.
+def _max_step(S: np.ndarray, L_inv: np.ndarray, dS: np.ndarray, bound: float = 1e6) -> float:
+    """min(``bound``, α_max) for the largest α_max (capped at 1e6) with S + α dS ⪰ 0 for
+    every block, S = LLᵀ ≻ 0.
 
     α is found from the eigenvalues of W_k = L_k⁻¹ dS_k L_k⁻ᵀ on the blocks likely to
     bind: the :data:`STEP_CANDIDATES` / 2 with the least diagonal entry of W_k (an upper
     bound of λ_min) and as many with the least Gershgorin bound (a lower bound).  One
-    Cholesky factorization of S + α(1 - 1e-9) dS then proves that no other block binds;
-    only when it fails (8 % of the steps on the Sect. 3.5.3 problem) are the eigenvalues of
-    every block computed.
+    Cholesky factorization of S + α'(1 - 1e-9) dS, α' = min(α, ``bound``), then proves that
+    no other block binds below α'; only when it fails (8 % of the steps on the Sect. 3.5.3
+    problem) are the eigenvalues of every block computed.
     """
     W = _sym(L_inv @ dS @ np.swapaxes(L_inv, -1, -2))
     if W.shape[0] <= STEP_CANDIDATES:
-        return _alpha(W)
+        return min(bound, _alpha(W))
     diag = np.diagonal(W, axis1=-2, axis2=-1)
     gershgorin = 2.0 * diag - np.sum(np.abs(W), axis=-1)
     half = STEP_CANDIDATES // 2
     likely = np.union1d(np.argsort(diag.min(axis=-1))[:half],
                         np.argsort(gershgorin.min(axis=-1))[:half])
-    alpha = _alpha(W[likely])
+    alpha = min(bound, _alpha(W[likely]))
     try:
         np.linalg.cholesky(S + (alpha * (1.0 - 1e-9)) * dS)
         return alpha
     except np.linalg.LinAlgError:
-        return _alpha(W)
+        return min(bound, _alpha(W))
 
 
-def _step(S: np.ndarray, dS: np.ndarray, fraction: float,
-          inverse_factor: Callable[[], np.ndarray]) -> float:
-    """min(1, fraction · α_max) for S + α dS ⪰ 0 (α_max of :func:`_max_step`).
+def _step(batches: list[tuple[np.ndarray, np.ndarray, Callable[[], np.ndarray]]],
+          fraction: float) -> float:
+    """min(1, fraction · α_max) for S_g + α dS_g ⪰ 0 in every batch g = (S, dS, L⁻¹ getter).
 
-    A full step (fraction · α_max ≥ 1) is recognized by one Cholesky factorization of
-    S + dS / fraction, a sixth of the cost of the block eigenvalues; only otherwise is
-    ``inverse_factor()`` (L⁻¹ for S = LLᵀ) formed and α_max computed.
+    The batches are taken in the order given (the largest first: it binds on most steps,
+    89 % on the Sect. 3.5.3 problem), with a running bound α' on α_max starting at
+    1 / fraction (a full step): the first batch's α_max is computed by :func:`_max_step`
+    below α'; each later one is first tested at α' by one Cholesky factorization of
+    S + α' dS, and its α_max is computed (``L⁻¹`` formed) only when that fails, i.e. when
+    it binds below α'.
     """
-    try:
-        np.linalg.cholesky(S + dS / fraction)
-        return 1.0
-    except np.linalg.LinAlgError:
-        return min(1.0, fraction * _max_step(S, inverse_factor(), dS))
+    bound = 1.0 / fraction
+    for g, (S, dS, inverse_factor) in enumerate(batches):
+        if g > 0:
+            try:
+                np.linalg.cholesky(S + bound * dS)
+                continue
+            except np.linalg.LinAlgError:
+                pass
+        bound = _max_step(S, inverse_factor(), dS, bound)
+    return min(1.0, fraction * bound)
 
 
 def solve_lmi(batches: list[BlockBatch], c: np.ndarray, *, gap_tol: float = 1e-8,
@@ -356,6 +390,7 @@ def solve_lmi(batches: list[BlockBatch], c: np.ndarray, *, gap_tol: float = 1e-8
         xi = max(10.0, np.sqrt(s), s * float(np.max((1.0 + np.abs(c)) / (1.0 + norms))))
         S.append(np.broadcast_to(eta * np.eye(s), b.F0.shape).copy())
         Z.append(np.broadcast_to(xi * np.eye(s), b.F0.shape).copy())
+    order = sorted(range(len(batches)), key=lambda g: -batches[g].K * batches[g].s ** 2)
     v = np.zeros(m)
     gap = pinf = dinf = np.inf
     best_gap, stalled_for, close = np.inf, 0, False
@@ -395,7 +430,7 @@ def solve_lmi(batches: list[BlockBatch], c: np.ndarray, *, gap_tol: float = 1e-8
                 return stop("inaccurate", it)
         mu = complementarity / n_total
         try:
-            LS_inv = [np.linalg.inv(np.linalg.cholesky(Sk)) for Sk in S]   # S, Z ≻ 0 or raise
+            LS_inv = [_lower_inverse(np.linalg.cholesky(Sk)) for Sk in S]  # S, Z ≻ 0 or raise
             LZ = [np.linalg.cholesky(Zk) for Zk in Z]
             S_inv = [np.swapaxes(Li, -1, -2) @ Li for Li in LS_inv]
             M = sum(b.schur(Li, L, Si, Zk)
@@ -409,7 +444,7 @@ def solve_lmi(batches: list[BlockBatch], c: np.ndarray, *, gap_tol: float = 1e-8
         def LZ_inv(g: int) -> np.ndarray:
             """LZ[g]⁻¹, formed once per iteration and only if a dual step needs it."""
             if g not in inverses:
-                inverses[g] = np.linalg.inv(LZ[g])
+                inverses[g] = _lower_inverse(LZ[g])
             return inverses[g]
 
         def direction(Rc_term):
@@ -422,10 +457,8 @@ def solve_lmi(batches: list[BlockBatch], c: np.ndarray, *, gap_tol: float = 1e-8
             return dv, dS, dZ
 
         def steps(dS, dZ, fraction):
-            ap = min(_step(Sk, d, fraction, lambda Li=Li: Li)
-                     for Sk, d, Li in zip(S, dS, LS_inv))
-            ad = min(_step(Zk, d, fraction, lambda g=g: LZ_inv(g)) for g, (Zk, d) in
-                     enumerate(zip(Z, dZ)))
+            ap = _step([(S[g], dS[g], lambda g=g: LS_inv[g]) for g in order], fraction)
+            ad = _step([(Z[g], dZ[g], lambda g=g: LZ_inv(g)) for g in order], fraction)
             return ap, ad
 
         # Predictor (σ = 0): S⁻¹R_c = -Z.

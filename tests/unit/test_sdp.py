@@ -3,7 +3,9 @@
 import cvxpy as cp
 import numpy as np
 import pytest
+import scipy.linalg as sla
 
+import synth.solvers.sdp as sdp
 from synth.solvers.lmi_core import cvx_problem, sym_basis
 from synth.solvers.sdp import (RESCALE_GAP, BlockBatch, Congruence, _max_step, _step,
                                minimize)
@@ -154,7 +156,6 @@ def test_block_operations_match_their_definitions(density):
 @pytest.mark.parametrize("density", [0.1, 1.0])
 def test_schur_chunks_cover_every_block(monkeypatch, density):
     # Chunks of 1, 7 and all blocks give the same Schur complement (sparse and dense paths).
-    import synth.solvers.sdp as sdp
     rng = np.random.default_rng(8)
     S, Z = _spd(rng, 23, 5), _spd(rng, 23, 5)
     out = []
@@ -185,9 +186,57 @@ def test_step_length_is_the_boundary_of_every_block(seed):
     for fraction in (1.0, 0.95):
         expected = min(1.0, fraction * lo)
         for scale in (0.5 * lo, 2.0 * lo):          # a full step and a partial one
-            got = _step(S, dS * lo / scale, fraction, lambda: L_inv)
+            got = _step([(S, dS * lo / scale, lambda: L_inv)], fraction)
             assert got == pytest.approx(min(1.0, fraction * scale), rel=1e-8)
-        assert _step(S, dS, fraction, lambda: L_inv) == pytest.approx(expected, rel=1e-8)
+        assert _step([(S, dS, lambda: L_inv)], fraction) == pytest.approx(expected, rel=1e-8)
+
+
+@pytest.mark.parametrize("binding", [0, 1, 2, None])
+def test_step_length_over_batches_is_the_least_boundary(binding):
+    # Three batches (40 blocks of 6×6, 12 of 3×3, 3 of 1×1): the step is min(1, fraction ·
+    # α_max) over all of them, α_max by bisection on the smallest eigenvalue of every block,
+    # whichever batch binds (None: none binds below a full step); a batch that does not bind
+    # is only tested, its L⁻¹ never formed.
+    rng = np.random.default_rng(3)
+    shapes = ((40, 6), (12, 3), (3, 1))
+    S = [_spd(rng, K, s) for K, s in shapes]
+    dS = [_sym(rng, K, s, s) for K, s in shapes]
+    lam = lambda a, g: np.linalg.eigvalsh(S[g] + a * dS[g])[:, 0].min()  # noqa: E731
+
+    def boundary(g):
+        lo, hi = 0.0, 1e3
+        for _ in range(200):
+            lo, hi = ((lo + hi) / 2, hi) if lam((lo + hi) / 2, g) > 0 else (lo, (lo + hi) / 2)
+        return lo
+
+    alphas = [boundary(g) for g in range(3)]
+    for g in range(3):                  # the binding batch at α = 0.5, the others at 4 and 8
+        target = 0.5 if g == binding else (4.0 if g != 2 else 8.0)
+        dS[g] *= alphas[g] / target
+    formed = []
+    batches = [(S[g], dS[g], lambda g=g: formed.append(g) or
+                np.linalg.inv(np.linalg.cholesky(S[g]))) for g in range(3)]
+    for fraction in (1.0, 0.95):
+        formed.clear()
+        expected = 1.0 if binding is None else fraction * 0.5
+        assert _step(batches, fraction) == pytest.approx(expected, rel=1e-8)
+        assert set(formed) <= {0, binding}
+
+
+def test_lower_inverse_matches_the_triangular_solve():
+    # Row substitution (s ≥ ROW_SUBSTITUTION_SIZE) and numpy's inverse (smaller s) against
+    # scipy's triangular solve, on factors of condition number up to 1e8.
+    rng = np.random.default_rng(5)
+    for K, s in ((30, 12), (7, sdp.ROW_SUBSTITUTION_SIZE), (9, 3)):
+        A = rng.standard_normal((K, s, s))
+        S = A @ np.swapaxes(A, 1, 2) + np.logspace(-8, 0, K)[:, None, None] * np.eye(s)
+        L = np.linalg.cholesky(S)
+        got = sdp._lower_inverse(L)
+        for k in range(K):
+            ref = sla.solve_triangular(L[k], np.eye(s), lower=True)
+            np.testing.assert_allclose(got[k], ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+            if s >= sdp.ROW_SUBSTITUTION_SIZE:        # substitution: exactly triangular
+                assert np.all(np.triu(got[k], 1) == 0.0)
 
 
 def test_step_length_when_the_binding_block_is_no_candidate():
