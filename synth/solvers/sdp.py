@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 
 #: Largest fraction of nonzero coefficients at which a batch's products go sparse.
@@ -102,16 +102,12 @@ class BlockBatch:
         m = flat.shape[0]
         self.F0 = np.ascontiguousarray(F0, float)
         self.flat = np.ascontiguousarray(flat, float)
-        self.rows = np.ascontiguousarray(
-            self.flat.reshape(m, K, s, s).transpose(1, 2, 0, 3)).reshape(K, s, m * s)
         self.K, self.m, self.s = K, m, s
         #: Blocks per chunk of the Schur complement: about SCHUR_CHUNK_BYTES of G (or W).
         self.chunk = max(1, SCHUR_CHUNK_BYTES // (8 * m * s * s))
         self._sparse = _csr(self.flat)
         self._sparse_t = None if self._sparse is None else self._sparse.T.tocsr()
-        if self._sparse is not None:                   # the CSR columns of each Schur chunk
-            self._sparse_chunks = [self._sparse[:, k0 * s * s:min(K, k0 + self.chunk) * s * s]
-                                   for k0 in range(0, K, self.chunk)]
+        self._general: tuple | None = None              # see _general_layouts
         self.congruence = congruence
         if congruence is not None:
             c = congruence
@@ -124,6 +120,24 @@ class BlockBatch:
             n = c.basis.shape[1]
             self._project = np.kron(np.eye(c.terms[0][0].shape[1]),
                                     c.basis.reshape(c.basis.shape[0], n * n).T)
+
+    @property
+    def rows(self) -> np.ndarray:
+        """The (K, s, m·s) layout of the coefficients (formed on first use)."""
+        return self._general_layouts()[0]
+
+    def _general_layouts(self) -> tuple:
+        """(``rows``, the CSR columns of each Schur chunk or None), formed on the first
+        Schur complement in the general form: a batch in Kronecker form never needs them."""
+        if self._general is None:
+            K, m, s = self.K, self.m, self.s
+            rows = np.ascontiguousarray(
+                self.flat.reshape(m, K, s, s).transpose(1, 2, 0, 3)).reshape(K, s, m * s)
+            chunks = None if self._sparse is None else [
+                self._sparse[:, k0 * s * s:min(K, k0 + self.chunk) * s * s]
+                for k0 in range(0, K, self.chunk)]
+            self._general = (rows, chunks)
+        return self._general
 
     def apply(self, v: np.ndarray) -> np.ndarray:
         """Σ_i v_i F_ik per block: (K, s, s)."""
@@ -153,12 +167,13 @@ class BlockBatch:
         M = np.zeros((m, m))
         sparse = self._sparse is not None
         left, right = (S_inv, Z) if sparse else (R, Lz)
+        rows, chunks = self._general_layouts()
         for c, k0 in enumerate(range(0, self.K, self.chunk)):
             k1 = min(self.K, k0 + self.chunk)
-            G = ((left[k0:k1] @ self.rows[k0:k1]).reshape(k1 - k0, s * m, s)
+            G = ((left[k0:k1] @ rows[k0:k1]).reshape(k1 - k0, s * m, s)
                  @ right[k0:k1]).reshape(k1 - k0, s, m, s)
             if sparse:                                  # rows (k, a, d), columns j
-                M += self._sparse_chunks[c] @ np.ascontiguousarray(
+                M += chunks[c] @ np.ascontiguousarray(
                     G.transpose(0, 1, 3, 2)).reshape(-1, m)
             else:
                 G = np.ascontiguousarray(G.transpose(2, 0, 1, 3)).reshape(m, -1)
@@ -479,6 +494,18 @@ def solve_lmi(batches: list[BlockBatch], c: np.ndarray, *, gap_tol: float = 1e-8
     return stop("max_iterations", max_iter)
 
 
+_CONTROLLER: list[ThreadpoolController] = []
+
+
+def _blas_controller() -> ThreadpoolController:
+    """One :class:`threadpoolctl.ThreadpoolController`, made at the first solve (by then numpy's
+    and scipy's BLAS are loaded): ``threadpool_limits`` inspects every loaded library at each
+    call, 6 ms per solve."""
+    if not _CONTROLLER:
+        _CONTROLLER.append(ThreadpoolController())
+    return _CONTROLLER[0]
+
+
 def minimize(groups, eps, nv: int, cost: np.ndarray, bounds,
              rescale: Callable[[np.ndarray], bool] | None = None, **tolerances) -> IPMResult:
     """min cost·v s.t. mat(rows_g @ [1; v]) ⪰ ε_g I per group and (index, lo, hi) box bounds.
@@ -503,7 +530,7 @@ def minimize(groups, eps, nv: int, cost: np.ndarray, bounds,
     # One BLAS thread: multithreaded OpenBLAS sums in an order that depends on the thread
     # count, and an interior-point path amplifies the last bits (the same spec must give the
     # same numbers on every machine); the products here are too small to gain from threads.
-    with threadpool_limits(limits=1, user_api="blas"):
+    with _blas_controller().limit(limits=1, user_api="blas"):
         res = solve_lmi(batches, cost[free],
                         rescale=None if rescale is None else (lambda w: rescale(whole(w))),
                         **tolerances)
