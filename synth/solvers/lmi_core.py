@@ -313,10 +313,25 @@ class SolverRun:
             self.progress(f"{label}: {status}, {iterations} iterations, {seconds:.2f} s")
 
 
+@dataclass(frozen=True)
+class StageSolve:
+    """One solve of :func:`_solve_stage`: the point (or None), its status, the seconds of
+    canonicalization and of solving, and for a structured solve stopped by its ``rescale``
+    (status :data:`STOPPED`) the call that runs it on to its end (``sdp.IPMResult.resume``)."""
+
+    v: np.ndarray | None
+    status: str
+    compile_s: float
+    solve_s: float
+    resume: Callable | None = None
+
+
 def _solve_stage(groups, eps: np.ndarray, nv: int, cost: np.ndarray, bounds, run: SolverRun,
                  label: str, optional: bool = False,
-                 rescale: Callable[[np.ndarray], bool] | None = None):
-    """Solve :func:`cvx_problem`: (v or None, status, compile_s, solve_s).
+                 rescale: Callable[[np.ndarray], bool] | None = None,
+                 resume: Callable | None = None) -> StageSolve:
+    """Solve :func:`cvx_problem` (the same problem's stopped structured solve run on, if
+    ``resume`` is given).
 
     ``run.solver == "auto"`` runs the structured interior-point method of
     :mod:`synth.solvers.sdp` first (a few times faster on gridded LPV problems) and falls
@@ -328,11 +343,11 @@ def _solve_stage(groups, eps: np.ndarray, nv: int, cost: np.ndarray, bounds, run
     is returned with status :data:`STOPPED`.
     """
     opts, ipm_s = run.options, 0.0
-    if run.solver == "auto":
+    if run.solver == "auto" or resume is not None:
         t0 = time.perf_counter()
-        res = minimize(groups, eps, nv, cost, bounds,
-                       gap_tol=opts.get("tol_gap_rel", CLARABEL_TOL),
-                       feas_tol=opts.get("tol_feas", CLARABEL_TOL), rescale=rescale)
+        res = resume() if resume is not None else minimize(
+            groups, eps, nv, cost, bounds, gap_tol=opts.get("tol_gap_rel", CLARABEL_TOL),
+            feas_tol=opts.get("tol_feas", CLARABEL_TOL), rescale=rescale)
         ipm_s = time.perf_counter() - t0
         status = None
         if res.status == "rescale":
@@ -345,7 +360,7 @@ def _solve_stage(groups, eps: np.ndarray, nv: int, cost: np.ndarray, bounds, run
         run.report(label, status or f"{res.status} (structured IPM), trying Clarabel",
                    res.iterations, ipm_s)
         if status is not None:
-            return res.v, status, 0.0, ipm_s
+            return StageSolve(res.v, status, 0.0, ipm_s, res.resume)
     import cvxpy as cp
     prob, v = cvx_problem(groups, eps, nv, cost, bounds)
     try:
@@ -360,8 +375,8 @@ def _solve_stage(groups, eps: np.ndarray, nv: int, cost: np.ndarray, bounds, run
     run.report(label, f"{status} (Clarabel)", stats.num_iters if stats is not None else "?",
                solve_s)
     ok = status in (OPTIMAL, OPTIMAL_INACCURATE) and v.value is not None
-    return ((np.array(v.value) if ok else None), status, prob.compilation_time or 0.0,
-            solve_s + ipm_s)
+    return StageSolve(np.array(v.value) if ok else None, status, prob.compilation_time or 0.0,
+                      solve_s + ipm_s)
 
 
 def _design_stage(groups, data_scale, margin, nv, cost, bounds, run: SolverRun, label: str):
@@ -385,7 +400,13 @@ def _design_stage(groups, data_scale, margin, nv, cost, bounds, run: SolverRun, 
     stops at iteration 24, at a scale within 2e-5 of the final one.  (Without the settling
     test, ``ch6_paa_pap_of``'s stopped at a scale of 7319 still growing by 7 % per iteration,
     and its design moved beyond the golden tolerance.)  Should the re-solve fail, the stopped
-    solve is run to the end at its own margin (the point it would have returned).
+    solve is resumed from the iterate it stopped at and run to its end at its own margin
+    (``sdp.IPMResult.resume``: the iterates of the solve never stopped, so the point it
+    would have returned).  The re-solve is ``optional`` (a diverged structured solve, the
+    sign of a margin too large for the problem, is not handed to Clarabel) since a point is
+    at hand either way: on ``lpv_wu96`` the re-solve at the point's scale diverges, Clarabel
+    then failed too (3.7 CPU s), and the completion was solved again from the start
+    (30 + 25 + 46 iterations; now 30 + 25 + 16).
 
     Returns (v or None, statuses, compile_s, solve_s, first): ``first`` is the status of the
     solve at the data's margin run to the end (the completion, if the first one stopped),
@@ -404,24 +425,25 @@ def _design_stage(groups, data_scale, margin, nv, cost, bounds, run: SolverRun, 
         seen[:] = [scale]
         return settled and bool(np.any(margin * scale > 2.0 * eps))
 
-    v, status, compile_s, solve_s = _solve_stage(groups, eps, nv, cost, bounds, run, label,
-                                                 rescale=settled_and_too_small)
-    statuses, first = [status], status
-    if status in (INFEASIBLE, INFEASIBLE_INACCURATE):
+    one = _solve_stage(groups, eps, nv, cost, bounds, run, label, rescale=settled_and_too_small)
+    v, statuses, first = one.v, [one.status], one.status
+    compile_s, solve_s = one.compile_s, one.solve_s
+    if first in (INFEASIBLE, INFEASIBLE_INACCURATE):
         return None, statuses, compile_s, solve_s, first
-    stopped = status == STOPPED
+    stopped = first == STOPPED
     if v is not None and (stopped or too_small(v)):
         scale = np.maximum(data_scale, _solution_scale(groups, v))
-        v2, status, c2, s2 = _solve_stage(groups, margin * scale, nv, cost, bounds, run,
-                                          f"{label}, re-solved at the point's scale",
-                                          optional=not stopped)
-        statuses.append(status)
-        compile_s, solve_s = compile_s + c2, solve_s + s2
+        two = _solve_stage(groups, margin * scale, nv, cost, bounds, run,
+                           f"{label}, re-solved at the point's scale", optional=True)
+        statuses.append(two.status)
+        compile_s, solve_s = compile_s + two.compile_s, solve_s + two.solve_s
+        v2 = two.v
         if v2 is None and stopped:
-            v2, first, c2, s2 = _solve_stage(groups, eps, nv, cost, bounds, run,
-                                             f"{label}, completed at the data's scale")
+            end = _solve_stage(groups, eps, nv, cost, bounds, run,
+                               f"{label}, completed at the data's scale", resume=one.resume)
+            v2, first = end.v, end.status
             statuses.append(first)
-            compile_s, solve_s = compile_s + c2, solve_s + s2
+            compile_s, solve_s = compile_s + end.compile_s, solve_s + end.solve_s
         v = v2 if v2 is not None or stopped else v
     return v, statuses, compile_s, solve_s, first
 
@@ -505,10 +527,9 @@ def solve_two_stage(groups, nv: int, *, cost1: np.ndarray, bounds1, margin: floa
     # would only bias γ_opt upwards.
     single = cost2 is None
     label = "optimal design" if single else "stage 1 (optimal level)"
-    v1, st, compile_s, solve_s = _solve_stage(
-        groups, (1.0 if single else 1e-2) * margin * data_scale, nv, cost1, bounds1,
-        run.with_defaults(STAGE1_OPTIONS), label)
-    statuses = [st]
+    one = _solve_stage(groups, (1.0 if single else 1e-2) * margin * data_scale, nv, cost1,
+                       bounds1, run.with_defaults(STAGE1_OPTIONS), label)
+    v1, statuses, compile_s, solve_s = one.v, [one.status], one.compile_s, one.solve_s
     if v1 is None:
         raise InfeasibleError(
             f"{what}: the LMIs have no solution (solver status {statuses[-1]!r}). {advice}"

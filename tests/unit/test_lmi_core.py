@@ -263,6 +263,37 @@ def test_back_off_stage_far_from_the_data_scale_stops_early_and_is_re_solved_at_
         assert np.linalg.eigvalsh(F).min() >= 0.5 * margin * scale[0]
 
 
+def test_stopped_back_off_solve_whose_re_solve_diverges_is_resumed_not_re_solved(monkeypatch):
+    # The problem above with the re-solve at the point's scale made to diverge (as lpv_wu96's
+    # does): the stopped first solve is resumed from its iterate and must end exactly where
+    # the same solve run to the end without stopping ends (same iterate count, same point,
+    # bit for bit), without a Clarabel attempt and without a solve from the start.
+    groups, nv, ig, it = _large_norm_brl(40.0)
+    margin, lines = 1e-6, []
+    bounds2 = lambda v1: [(ig, None, 2.0 * v1[ig]), (it, 0.0, 1e3)]  # noqa: E731
+    data = lmi_core._data_scale(groups)
+    calls = []
+
+    def minimize(groups_, eps, *args, **kwargs):
+        calls.append(eps)
+        if len(calls) == 3:                           # stage 1, stage 2, the re-solve
+            return sdp.IPMResult(None, "diverged", 7, np.inf, np.inf, np.inf)
+        return sdp.minimize(groups_, eps, *args, **kwargs)
+
+    monkeypatch.setattr(lmi_core, "minimize", minimize)
+    monkeypatch.setattr(lmi_core, "cvx_problem", lambda *a, **k: pytest.fail("Clarabel"))
+    res = solve_two_stage(groups, nv, cost1=unit(nv, ig), bounds1=[(it, 0.0, 0.0)],
+                          cost2=unit(nv, it, -1.0), margin=margin, what="back-off",
+                          bounds2=bounds2, progress=lines.append)
+    assert len(calls) == 3
+    assert res.status[1:3] == (lmi_core.STOPPED, "diverged (structured IPM)")
+    assert len(res.status) == 4 and res.status[3].startswith("optimal")
+    full = sdp.minimize(groups, margin * data, nv, unit(nv, it, -1.0), bounds2(res.v1))
+    assert np.array_equal(res.v, full.v)
+    stopped_at, resumed_to = (int(lines[k].split(", ")[-2].split()[0]) for k in (1, 3))
+    assert stopped_at < resumed_to == full.iterations
+
+
 def test_congruence_reproduces_the_rows_and_is_dropped_when_a_plain_term_shares_them():
     # Stacks over lead (3, 2) of blocks (n, q) with M = 2 matrix variables entering as
     # L(Σ w_i V_i), (Σ w_i V_i)R at (0, 0), C(Σ w_i V_i) at (1, 0) and a second weight on the
