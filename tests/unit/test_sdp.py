@@ -106,6 +106,29 @@ def test_rescale_is_asked_near_the_optimum_and_may_stop_the_solve():
     assert plain.resume is None and kept.resume is None
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_blocks_from_the_row_substitution_size_on_match_clarabel(seed):
+    # As above with three groups of which one has blocks of ROW_SUBSTITUTION_SIZE + 1 (their
+    # triangular factors inverted by row substitution), one smaller, and 1×1 blocks, so that
+    # the step lengths run over batches of three sizes: the optimal value against Clarabel
+    # at tight tolerances to 1e-7 relative.
+    rng = np.random.default_rng(20 + seed)
+    m = 7
+    groups = []
+    v0 = rng.standard_normal(m)
+    for K, s in ((10, sdp.ROW_SUBSTITUTION_SIZE + 1), (6, 4), (5, 1)):
+        F = _sym(rng, K, m, s, s)
+        groups.append(_group(np.eye(s) - np.einsum("kiab,i->kab", F, v0), F))
+    c = rng.standard_normal(m)
+    bounds = [(i, v0[i] - 2.0, v0[i] + 2.0) for i in range(m)]
+    eps = [1e-6] * 3
+    res = minimize(groups, eps, m, c, bounds)
+    assert res.status == "optimal"
+    prob, _ = cvx_problem(groups, np.array(eps), m, c, bounds)
+    prob.solve(solver=cp.CLARABEL, tol_gap_rel=1e-11, tol_gap_abs=1e-11, tol_feas=1e-11)
+    assert float(c @ res.v) == pytest.approx(prob.value, rel=1e-7)
+
+
 def test_infeasible_problem_is_not_reported_solved():
     # v ≥ 1 and v ≤ 0: no point; the method must not claim one (the caller falls back).
     res = minimize([_group(np.array([[[-1.0]]]), np.ones((1, 1, 1, 1)))], [0.0], 1,
