@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from synth.errors import InfeasibleError
-from synth.solvers.sdp import Congruence, minimize
+from synth.solvers.sdp import Congruence, IPMState, minimize
 
 # cvxpy's status strings (cvxpy.settings), here so that cvxpy, two seconds of import, is
 # imported only by a solve that reaches Clarabel.
@@ -317,21 +317,21 @@ class SolverRun:
 class StageSolve:
     """One solve of :func:`_solve_stage`: the point (or None), its status, the seconds of
     canonicalization and of solving, and for a structured solve stopped by its ``rescale``
-    (status :data:`STOPPED`) the call that runs it on to its end (``sdp.IPMResult.resume``)."""
+    (status :data:`STOPPED`) the ``sdp.IPMState`` to run it on from."""
 
     v: np.ndarray | None
     status: str
     compile_s: float
     solve_s: float
-    resume: Callable | None = None
+    state: IPMState | None = None
 
 
 def _solve_stage(groups, eps: np.ndarray, nv: int, cost: np.ndarray, bounds, run: SolverRun,
                  label: str, optional: bool = False,
                  rescale: Callable[[np.ndarray], bool] | None = None,
-                 resume: Callable | None = None) -> StageSolve:
-    """Solve :func:`cvx_problem` (the same problem's stopped structured solve run on, if
-    ``resume`` is given).
+                 start: IPMState | None = None) -> StageSolve:
+    """Solve :func:`cvx_problem` (with ``start``, the state of the same problem's stopped
+    structured solve: that solve run on from there).
 
     ``run.solver == "auto"`` runs the structured interior-point method of
     :mod:`synth.solvers.sdp` first (a few times faster on gridded LPV problems) and falls
@@ -343,11 +343,12 @@ def _solve_stage(groups, eps: np.ndarray, nv: int, cost: np.ndarray, bounds, run
     is returned with status :data:`STOPPED`.
     """
     opts, ipm_s = run.options, 0.0
-    if run.solver == "auto" or resume is not None:
+    if run.solver == "auto":
         t0 = time.perf_counter()
-        res = resume() if resume is not None else minimize(
-            groups, eps, nv, cost, bounds, gap_tol=opts.get("tol_gap_rel", CLARABEL_TOL),
-            feas_tol=opts.get("tol_feas", CLARABEL_TOL), rescale=rescale)
+        res = minimize(groups, eps, nv, cost, bounds,
+                       gap_tol=opts.get("tol_gap_rel", CLARABEL_TOL),
+                       feas_tol=opts.get("tol_feas", CLARABEL_TOL), rescale=rescale,
+                       start=start)
         ipm_s = time.perf_counter() - t0
         status = None
         if res.status == "rescale":
@@ -360,7 +361,7 @@ def _solve_stage(groups, eps: np.ndarray, nv: int, cost: np.ndarray, bounds, run
         run.report(label, status or f"{res.status} (structured IPM), trying Clarabel",
                    res.iterations, ipm_s)
         if status is not None:
-            return StageSolve(res.v, status, 0.0, ipm_s, res.resume)
+            return StageSolve(res.v, status, 0.0, ipm_s, res.state)
     import cvxpy as cp
     prob, v = cvx_problem(groups, eps, nv, cost, bounds)
     try:
@@ -400,9 +401,8 @@ def _design_stage(groups, data_scale, margin, nv, cost, bounds, run: SolverRun, 
     stops at iteration 24, at a scale within 2e-5 of the final one.  (Without the settling
     test, ``ch6_paa_pap_of``'s stopped at a scale of 7319 still growing by 7 % per iteration,
     and its design moved beyond the golden tolerance.)  Should the re-solve fail, the stopped
-    solve is resumed from the iterate it stopped at and run to its end at its own margin
-    (``sdp.IPMResult.resume``: the iterates of the solve never stopped, so the point it
-    would have returned).  The re-solve is ``optional`` (a diverged structured solve, the
+    solve is run on from the iterate it stopped at (``sdp.IPMState``), to its end at its own
+    margin: the iterates of the solve never stopped, so the point it would have returned.  The re-solve is ``optional`` (a diverged structured solve, the
     sign of a margin too large for the problem, is not handed to Clarabel) since a point is
     at hand either way: on ``lpv_wu96`` the re-solve at the point's scale diverges, Clarabel
     then failed too (3.7 CPU s), and the completion was solved again from the start
@@ -440,7 +440,7 @@ def _design_stage(groups, data_scale, margin, nv, cost, bounds, run: SolverRun, 
         v2 = two.v
         if v2 is None and stopped:
             end = _solve_stage(groups, eps, nv, cost, bounds, run,
-                               f"{label}, completed at the data's scale", resume=one.resume)
+                               f"{label}, completed at the data's scale", start=one.state)
             v2, first = end.v, end.status
             statuses.append(first)
             compile_s, solve_s = compile_s + end.compile_s, solve_s + end.solve_s

@@ -239,11 +239,24 @@ RESCALE_GAP = 0.1
 
 
 @dataclass(frozen=True)
+class IPMState:
+    """Where a solve stopped by its ``rescale`` stands: the iteration, the iterate (v in the
+    solver's variables, S and Z per batch) and the stall rule's record.  ``solve_lmi(...,
+    start=state)`` on the same problem runs the solve on from there, with the iterates, and
+    so the result, of the same solve never stopped."""
+
+    iteration: int
+    v: np.ndarray
+    S: tuple[np.ndarray, ...]
+    Z: tuple[np.ndarray, ...]
+    best_gap: float
+    stalled_for: int
+
+
+@dataclass(frozen=True)
 class IPMResult:
     """``v`` at convergence or at a "rescale" stop (None otherwise), the reason, iterations,
-    final measures; after a "rescale" stop, ``resume()`` runs the stopped solve on to its end
-    (without asking again) from the iterate it stopped at: the iterates, and so the result,
-    of the same solve without ``rescale``."""
+    final measures, and after a "rescale" stop the :class:`IPMState` to resume from."""
 
     v: np.ndarray | None
     status: str
@@ -251,7 +264,7 @@ class IPMResult:
     gap: float
     primal_infeasibility: float
     dual_infeasibility: float
-    resume: Callable[[], IPMResult] | None = None
+    state: IPMState | None = None
 
 
 def batches_from_rows(groups, eps, fixed: dict[int, float]) -> list[BlockBatch]:
@@ -377,7 +390,8 @@ def _step(batches: list[tuple[np.ndarray, np.ndarray, Callable[[], np.ndarray]]]
 
 def solve_lmi(batches: list[BlockBatch], c: np.ndarray, *, gap_tol: float = 1e-8,
               feas_tol: float = 1e-8, max_iter: int = 80,
-              rescale: Callable[[np.ndarray], bool] | None = None) -> IPMResult:
+              rescale: Callable[[np.ndarray], bool] | None = None,
+              start: IPMState | None = None) -> IPMResult:
     """Minimize cᵀv subject to every block of ``batches`` being positive semidefinite.
 
     Residuals are measured relative to the size of the data and of the iterate (Clarabel's
@@ -393,8 +407,8 @@ def solve_lmi(batches: list[BlockBatch], c: np.ndarray, *, gap_tol: float = 1e-8
     objective gap below :data:`RESCALE_GAP` whether the problem solved is the wrong one (its
     data depend on the size of the solution, as the margins of
     :func:`synth.solvers.lmi_core.solve_two_stage` do); if it answers True the solve stops
-    there with status "rescale" and that iterate, for the caller to re-solve (or to resume,
-    see :class:`IPMResult`).
+    there with status "rescale", that iterate and its :class:`IPMState`, for the caller to
+    re-solve, or to run on from ``start`` = that state.
     """
     m = c.size
     n_total = sum(b.K * b.s for b in batches)
@@ -402,7 +416,7 @@ def solve_lmi(batches: list[BlockBatch], c: np.ndarray, *, gap_tol: float = 1e-8
     norm_f0 = max(float(np.max(np.abs(b.F0))) for b in batches)
     # SDPT3's starting point: scaled identities large enough for the data.
     S, Z = [], []
-    for b in batches:
+    for b in batches if start is None else ():
         s = b.s
         norms = np.linalg.norm(b.flat, axis=1)
         eta = max(10.0, np.sqrt(s), float(np.linalg.norm(b.F0)), float(norms.max()))
@@ -410,9 +424,12 @@ def solve_lmi(batches: list[BlockBatch], c: np.ndarray, *, gap_tol: float = 1e-8
         S.append(np.broadcast_to(eta * np.eye(s), b.F0.shape).copy())
         Z.append(np.broadcast_to(xi * np.eye(s), b.F0.shape).copy())
     order = sorted(range(len(batches)), key=lambda g: -batches[g].K * batches[g].s ** 2)
-    v = np.zeros(m)
+    v, first = np.zeros(m), 0
     gap = pinf = dinf = np.inf
     best_gap, stalled_for, close = np.inf, 0, False
+    if start is not None:
+        first, v, S, Z = start.iteration, start.v, list(start.S), list(start.Z)
+        best_gap, stalled_for = start.best_gap, start.stalled_for
 
     def stop(status: str, it: int) -> IPMResult:
         if status != "optimal" and close:
@@ -420,88 +437,84 @@ def solve_lmi(batches: list[BlockBatch], c: np.ndarray, *, gap_tol: float = 1e-8
         return IPMResult(v if status in ("optimal", "inaccurate") else None, status, it, gap,
                          pinf, dinf)
 
-    def iterate(first: int, ask: Callable[[np.ndarray], bool] | None) -> IPMResult:
-        """Iterations ``first`` … max_iter − 1 from the current state, asking ``ask``."""
-        nonlocal v, S, Z, gap, pinf, dinf, best_gap, stalled_for, close
-        for it in range(first, max_iter):
-            rp = [b.F0 + b.apply(v) - Sk for b, Sk in zip(batches, S)]
-            rd = c - sum(b.adjoint(Zk) for b, Zk in zip(batches, Z))
-            pobj = float(c @ v)
-            dobj = -float(sum(np.sum(b.F0 * Zk) for b, Zk in zip(batches, Z)))
-            complementarity = sum(np.sum(Sk * Zk) for Sk, Zk in zip(S, Z))
-            size_v = float(np.max(np.abs(v)))
-            size_s = max(float(np.max(np.abs(Sk))) for Sk in S)
-            size_z = max(float(np.max(np.abs(Zk))) for Zk in Z)
-            if not max(size_v, size_s, size_z) < DIVERGED:     # also catches inf and nan
-                close = False
-                return stop("diverged", it)
-            pinf = max(float(np.max(np.abs(r))) for r in rp) / max(1.0, norm_f0 + size_v + size_s)
-            dinf = float(np.max(np.abs(rd))) / max(1.0, norm_c + size_v + size_z)
-            scale = max(1.0, min(abs(pobj), abs(dobj)))
-            gap = abs(pobj - dobj) / scale
-            close = complementarity / scale < gap_tol and pinf < feas_tol and dinf < feas_tol
-            if close and gap < gap_tol:
-                return stop("optimal", it)
-            if (ask is not None and gap < RESCALE_GAP and pinf < feas_tol
-                    and dinf < feas_tol and ask(v)):
-                return IPMResult(v, "rescale", it, gap, pinf, dinf,
-                                 resume=lambda it=it: iterate(it, None))
-            if close:
-                stalled_for = stalled_for + 1 if gap > 0.9 * best_gap else 0
-                best_gap = min(best_gap, gap)
-                if stalled_for >= STALL_ITERATIONS:
-                    return stop("inaccurate", it)
-            mu = complementarity / n_total
-            try:
-                LS_inv = [_lower_inverse(np.linalg.cholesky(Sk)) for Sk in S]  # S, Z ≻ 0 or raise
-                LZ = [np.linalg.cholesky(Zk) for Zk in Z]
-                S_inv = [np.swapaxes(Li, -1, -2) @ Li for Li in LS_inv]
-                M = sum(b.schur(Li, L, Si, Zk)
-                        for b, Li, L, Si, Zk in zip(batches, LS_inv, LZ, S_inv, Z))
-                chol = sla.cho_factor(M + 1e-15 * np.max(np.abs(np.diag(M))) * np.eye(m))
-            except (np.linalg.LinAlgError, sla.LinAlgError):
-                return stop("numerical_failure", it)
+    for it in range(first, max_iter):
+        rp = [b.F0 + b.apply(v) - Sk for b, Sk in zip(batches, S)]
+        rd = c - sum(b.adjoint(Zk) for b, Zk in zip(batches, Z))
+        pobj = float(c @ v)
+        dobj = -float(sum(np.sum(b.F0 * Zk) for b, Zk in zip(batches, Z)))
+        complementarity = sum(np.sum(Sk * Zk) for Sk, Zk in zip(S, Z))
+        size_v = float(np.max(np.abs(v)))
+        size_s = max(float(np.max(np.abs(Sk))) for Sk in S)
+        size_z = max(float(np.max(np.abs(Zk))) for Zk in Z)
+        if not max(size_v, size_s, size_z) < DIVERGED:     # also catches inf and nan
+            close = False
+            return stop("diverged", it)
+        pinf = max(float(np.max(np.abs(r))) for r in rp) / max(1.0, norm_f0 + size_v + size_s)
+        dinf = float(np.max(np.abs(rd))) / max(1.0, norm_c + size_v + size_z)
+        scale = max(1.0, min(abs(pobj), abs(dobj)))
+        gap = abs(pobj - dobj) / scale
+        close = complementarity / scale < gap_tol and pinf < feas_tol and dinf < feas_tol
+        if close and gap < gap_tol:
+            return stop("optimal", it)
+        if (rescale is not None and gap < RESCALE_GAP and pinf < feas_tol
+                and dinf < feas_tol and rescale(v)):
+            return IPMResult(v, "rescale", it, gap, pinf, dinf,
+                             IPMState(it, v, tuple(S), tuple(Z), best_gap, stalled_for))
+        if close:
+            stalled_for = stalled_for + 1 if gap > 0.9 * best_gap else 0
+            best_gap = min(best_gap, gap)
+            if stalled_for >= STALL_ITERATIONS:
+                return stop("inaccurate", it)
+        mu = complementarity / n_total
+        try:
+            LS_inv = [_lower_inverse(np.linalg.cholesky(Sk)) for Sk in S]  # S, Z ≻ 0 or raise
+            LZ = [np.linalg.cholesky(Zk) for Zk in Z]
+            S_inv = [np.swapaxes(Li, -1, -2) @ Li for Li in LS_inv]
+            M = sum(b.schur(Li, L, Si, Zk)
+                    for b, Li, L, Si, Zk in zip(batches, LS_inv, LZ, S_inv, Z))
+            chol = sla.cho_factor(M + 1e-15 * np.max(np.abs(np.diag(M))) * np.eye(m))
+        except (np.linalg.LinAlgError, sla.LinAlgError):
+            return stop("numerical_failure", it)
 
-            inverses = {}
+        inverses = {}
 
-            def LZ_inv(g: int) -> np.ndarray:
-                """LZ[g]⁻¹, formed once per iteration and only if a dual step needs it."""
-                if g not in inverses:
-                    inverses[g] = _lower_inverse(LZ[g])
-                return inverses[g]
+        def LZ_inv(g: int) -> np.ndarray:
+            """LZ[g]⁻¹, formed once per iteration and only if a dual step needs it."""
+            if g not in inverses:
+                inverses[g] = _lower_inverse(LZ[g])
+            return inverses[g]
 
-            def direction(Rc_term):
-                """(Δv, ΔS, ΔZ) for S⁻¹R_c = Rc_term (per block)."""
-                h = -rd + sum(b.adjoint(T - Si @ r @ Zk)
-                              for b, T, Si, r, Zk in zip(batches, Rc_term, S_inv, rp, Z))
-                dv = sla.cho_solve(chol, h)
-                dS = [b.apply(dv) + r for b, r in zip(batches, rp)]
-                dZ = [_sym(T - Si @ d @ Zk) for T, Si, d, Zk in zip(Rc_term, S_inv, dS, Z)]
-                return dv, dS, dZ
+        def direction(Rc_term):
+            """(Δv, ΔS, ΔZ) for S⁻¹R_c = Rc_term (per block)."""
+            h = -rd + sum(b.adjoint(T - Si @ r @ Zk)
+                          for b, T, Si, r, Zk in zip(batches, Rc_term, S_inv, rp, Z))
+            dv = sla.cho_solve(chol, h)
+            dS = [b.apply(dv) + r for b, r in zip(batches, rp)]
+            dZ = [_sym(T - Si @ d @ Zk) for T, Si, d, Zk in zip(Rc_term, S_inv, dS, Z)]
+            return dv, dS, dZ
 
-            def steps(dS, dZ, fraction):
-                ap = _step([(S[g], dS[g], lambda g=g: LS_inv[g]) for g in order], fraction)
-                ad = _step([(Z[g], dZ[g], lambda g=g: LZ_inv(g)) for g in order], fraction)
-                return ap, ad
+        def steps(dS, dZ, fraction):
+            ap = _step([(S[g], dS[g], lambda g=g: LS_inv[g]) for g in order], fraction)
+            ad = _step([(Z[g], dZ[g], lambda g=g: LZ_inv(g)) for g in order], fraction)
+            return ap, ad
 
-            # Predictor (σ = 0): S⁻¹R_c = -Z.
-            dv, dS, dZ = direction([-Zk for Zk in Z])
-            ap, ad = steps(dS, dZ, 1.0)
-            mu_aff = sum(np.sum((Sk + ap * a) * (Zk + ad * b))
-                         for Sk, a, Zk, b in zip(S, dS, Z, dZ)) / n_total
-            sigma = min(1.0, max(0.0, mu_aff / mu)) ** 3
-            # Corrector: S⁻¹R_c = σμS⁻¹ - Z - S⁻¹ΔS_aff ΔZ_aff.
-            terms = [sigma * mu * Si - Zk - Si @ a @ b for Si, Zk, a, b in zip(S_inv, Z, dS, dZ)]
-            dv, dS, dZ = direction(terms)
-            ap, ad = steps(dS, dZ, STEP_FRACTION)
-            if max(ap, ad) < 1e-9:
-                return stop("stalled", it)
-            v = v + ap * dv
-            S = [Sk + ap * d for Sk, d in zip(S, dS)]
-            Z = [Zk + ad * d for Zk, d in zip(Z, dZ)]
-        return stop("max_iterations", max_iter)
+        # Predictor (σ = 0): S⁻¹R_c = -Z.
+        dv, dS, dZ = direction([-Zk for Zk in Z])
+        ap, ad = steps(dS, dZ, 1.0)
+        mu_aff = sum(np.sum((Sk + ap * a) * (Zk + ad * b))
+                     for Sk, a, Zk, b in zip(S, dS, Z, dZ)) / n_total
+        sigma = min(1.0, max(0.0, mu_aff / mu)) ** 3
+        # Corrector: S⁻¹R_c = σμS⁻¹ - Z - S⁻¹ΔS_aff ΔZ_aff.
+        terms = [sigma * mu * Si - Zk - Si @ a @ b for Si, Zk, a, b in zip(S_inv, Z, dS, dZ)]
+        dv, dS, dZ = direction(terms)
+        ap, ad = steps(dS, dZ, STEP_FRACTION)
+        if max(ap, ad) < 1e-9:
+            return stop("stalled", it)
+        v = v + ap * dv
+        S = [Sk + ap * d for Sk, d in zip(S, dS)]
+        Z = [Zk + ad * d for Zk, d in zip(Z, dZ)]
+    return stop("max_iterations", max_iter)
 
-    return iterate(0, rescale)
 
 
 _CONTROLLER: list[ThreadpoolController] = []
@@ -517,12 +530,14 @@ def _blas_controller() -> ThreadpoolController:
 
 
 def minimize(groups, eps, nv: int, cost: np.ndarray, bounds,
-             rescale: Callable[[np.ndarray], bool] | None = None, **tolerances) -> IPMResult:
+             rescale: Callable[[np.ndarray], bool] | None = None,
+             start: IPMState | None = None, **tolerances) -> IPMResult:
     """min cost·v s.t. mat(rows_g @ [1; v]) ⪰ ε_g I per group and (index, lo, hi) box bounds.
 
     The form of ``synth.solvers.lmi_core.cvx_problem``; variables with lo == hi are substituted
     (an equality has no interior for the method to start from).  ``rescale`` is that of
-    :func:`solve_lmi`, called with the whole vector (fixed entries included).
+    :func:`solve_lmi`, called with the whole vector (fixed entries included); ``start`` is
+    the :class:`IPMState` of a stopped solve of the same problem, run on from there.
     """
     fixed = {i: lo for i, lo, hi in bounds if lo is not None and lo == hi}
     free = [i for i in range(nv) if i not in fixed]
@@ -540,12 +555,8 @@ def minimize(groups, eps, nv: int, cost: np.ndarray, bounds,
     # One BLAS thread: multithreaded OpenBLAS sums in an order that depends on the thread
     # count, and an interior-point path amplifies the last bits (the same spec must give the
     # same numbers on every machine); the products here are too small to gain from threads.
-    def outcome(solve: Callable[[], IPMResult]) -> IPMResult:
-        with _blas_controller().limit(limits=1, user_api="blas"):
-            res = solve()
-        resume = None if res.resume is None else (lambda: outcome(res.resume))
-        return res if res.v is None else dataclasses.replace(res, v=whole(res.v), resume=resume)
-
-    return outcome(lambda: solve_lmi(
-        batches, cost[free], rescale=None if rescale is None else (lambda w: rescale(whole(w))),
-        **tolerances))
+    with _blas_controller().limit(limits=1, user_api="blas"):
+        res = solve_lmi(batches, cost[free],
+                        rescale=None if rescale is None else (lambda w: rescale(whole(w))),
+                        start=start, **tolerances)
+    return res if res.v is None else dataclasses.replace(res, v=whole(res.v))

@@ -265,9 +265,9 @@ def test_back_off_stage_far_from_the_data_scale_stops_early_and_is_re_solved_at_
 
 def test_stopped_back_off_solve_whose_re_solve_diverges_is_resumed_not_re_solved(monkeypatch):
     # The problem above with the re-solve at the point's scale made to diverge (as lpv_wu96's
-    # does): the stopped first solve is resumed from its iterate and must end exactly where
-    # the same solve run to the end without stopping ends (same iterate count, same point,
-    # bit for bit), without a Clarabel attempt and without a solve from the start.
+    # does): the stopped first solve is run on from its state and must end exactly where the
+    # same solve run to the end without stopping ends (same iterate count, same point, bit
+    # for bit), without a Clarabel attempt and without a solve from the start.
     groups, nv, ig, it = _large_norm_brl(40.0)
     margin, lines = 1e-6, []
     bounds2 = lambda v1: [(ig, None, 2.0 * v1[ig]), (it, 0.0, 1e3)]  # noqa: E731
@@ -275,7 +275,7 @@ def test_stopped_back_off_solve_whose_re_solve_diverges_is_resumed_not_re_solved
     calls = []
 
     def minimize(groups_, eps, *args, **kwargs):
-        calls.append(eps)
+        calls.append(kwargs.get("start"))
         if len(calls) == 3:                           # stage 1, stage 2, the re-solve
             return sdp.IPMResult(None, "diverged", 7, np.inf, np.inf, np.inf)
         return sdp.minimize(groups_, eps, *args, **kwargs)
@@ -285,7 +285,8 @@ def test_stopped_back_off_solve_whose_re_solve_diverges_is_resumed_not_re_solved
     res = solve_two_stage(groups, nv, cost1=unit(nv, ig), bounds1=[(it, 0.0, 0.0)],
                           cost2=unit(nv, it, -1.0), margin=margin, what="back-off",
                           bounds2=bounds2, progress=lines.append)
-    assert len(calls) == 3
+    assert len(calls) == 4 and calls[:3] == [None] * 3   # the 4th runs on from a state:
+    assert calls[3] is not None and calls[3].iteration > 0   # no solve from the start
     assert res.status[1:3] == (lmi_core.STOPPED, "diverged (structured IPM)")
     assert len(res.status) == 4 and res.status[3].startswith("optimal")
     full = sdp.minimize(groups, margin * data, nv, unit(nv, it, -1.0), bounds2(res.v1))

@@ -98,12 +98,13 @@ def test_rescale_is_asked_near_the_optimum_and_may_stop_the_solve():
     stopped = minimize(*args, rescale=lambda v: True)
     assert stopped.status == "rescale" and stopped.iterations < plain.iterations
     assert np.array_equal(stopped.v, seen[0]) and stopped.gap < RESCALE_GAP
-    # Resumed, the stopped solve runs on to the plain solve's end, iterate for iterate.
-    ended = stopped.resume()
+    # Run on from its state, the stopped solve ends as the plain solve, iterate for iterate.
+    assert stopped.state.iteration == stopped.iterations
+    ended = minimize(*args, start=stopped.state)
     assert ended.status == "optimal" and ended.iterations == plain.iterations
-    assert np.array_equal(ended.v, plain.v) and ended.resume is None
+    assert np.array_equal(ended.v, plain.v) and ended.state is None
     assert ended.v[0] == pytest.approx(t_opt, rel=1e-8)
-    assert plain.resume is None and kept.resume is None
+    assert plain.state is None and kept.state is None
 
 
 @pytest.mark.parametrize("seed", range(3))
