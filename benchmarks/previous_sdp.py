@@ -91,6 +91,8 @@ class IPMResult:
     gap: float
     primal_infeasibility: float
     dual_infeasibility: float
+    #: Today's resumable state of a stopped solve (``sdp.IPMState``): never, here.
+    state: None = None
 
 
 def batches_from_rows(groups, eps, fixed: dict[int, float]) -> list[BlockBatch]:
@@ -237,15 +239,17 @@ def solve_lmi(batches: list[BlockBatch], c: np.ndarray, *, gap_tol: float = 1e-8
     return stop("max_iterations", max_iter)
 
 
-def minimize(groups, eps, nv: int, cost: np.ndarray, bounds, rescale=None,
+def minimize(groups, eps, nv: int, cost: np.ndarray, bounds, rescale=None, start=None,
              **tolerances) -> IPMResult:
     """min cost·v s.t. mat(rows_g @ [1; v]) ⪰ ε_g I per group and (index, lo, hi) box bounds.
 
     The form of ``synth.solvers.lmi_core.cvx_problem``; variables with lo == hi are substituted
     (an equality has no interior for the method to start from).  ``rescale`` (today's early
     stop of a solve whose margin is too small for its point) is accepted and ignored: the
-    previous method solved such a solve to the end, and the caller then re-solved.
+    previous method solved such a solve to the end, and the caller then re-solved; so
+    ``start`` (today's state of a stopped solve to run on from) is always None here.
     """
+    assert start is None, "the previous method never stops a solve to be run on"
     fixed = {i: lo for i, lo, hi in bounds if lo is not None and lo == hi}
     free = [i for i in range(nv) if i not in fixed]
     position = {i: k for k, i in enumerate(free)}
