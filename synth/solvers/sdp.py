@@ -112,7 +112,10 @@ class BlockBatch:
         if congruence is not None:
             c = congruence
             self._x = np.arange(c.start, c.start + c.size)
-            self._rest = np.setdiff1d(np.arange(m), self._x)
+            # The other variables with a coefficient in this batch (a variable without one
+            # has a zero row and column in its Schur complement).
+            rest = np.setdiff1d(np.arange(m), self._x)
+            self._rest = rest[np.any(self.flat[rest] != 0.0, axis=1)]
             self._rest_rows = np.ascontiguousarray(
                 self.flat[self._rest].reshape(-1, K, s, s).transpose(1, 2, 0, 3)
             ).reshape(K, s, -1)
@@ -192,21 +195,25 @@ class BlockBatch:
         """
         c, K, m, s = self.congruence, self.K, self.m, self.s
         Mb, n = c.terms[0][0].shape[1], c.basis.shape[1]
+        halves: dict[tuple, np.ndarray] = {}             # (S⁻¹ or Z) · factors[y]
         products: dict[tuple, np.ndarray] = {}
 
         def product(side: str, x: int, y: int) -> np.ndarray:
             key = (side, x, y)
             if key not in products:
-                mid = S_inv if side == "S" else Z
-                products[key] = np.swapaxes(c.factors[x], -1, -2) @ (mid @ c.factors[y])
+                if (side, y) not in halves:
+                    halves[side, y] = (S_inv if side == "S" else Z) @ c.factors[y]
+                products[key] = np.swapaxes(c.factors[x], -1, -2) @ halves[side, y]
             return products[key]
 
-        left = np.concatenate([
-            (coef * c.terms[t][0][:, :, None, None] * product("S", *sk)[:, None]).reshape(K, -1)
-            for coef, t, _, sk, _ in self._plan])
-        right = np.concatenate([
-            (c.terms[u][0][:, :, None, None] * product("Z", *zk)[:, None]).reshape(K, -1)
-            for _, _, u, _, zk in self._plan])
+        left = np.empty((len(self._plan), K, Mb, n, n))   # rows (entry, k), as one GEMM
+        right = np.empty_like(left)
+        for e, (coef, t, u, sk, zk) in enumerate(self._plan):
+            np.multiply(coef * c.terms[t][0][:, :, None, None], product("S", *sk)[:, None],
+                        out=left[e])
+            np.multiply(c.terms[u][0][:, :, None, None], product("Z", *zk)[:, None],
+                        out=right[e])
+        left, right = left.reshape(-1, Mb * n * n), right.reshape(-1, Mb * n * n)
         full = (left.T @ right).reshape(Mb, n, n, Mb, n, n).transpose(0, 5, 1, 3, 2, 4)
         M = np.zeros((m, m))
         xx = self._project.T @ full.reshape(Mb * n * n, Mb * n * n) @ self._project
