@@ -402,11 +402,12 @@ def _design_stage(groups, data_scale, margin, nv, cost, bounds, run: SolverRun, 
     test, ``ch6_paa_pap_of``'s stopped at a scale of 7319 still growing by 7 % per iteration,
     and its design moved beyond the golden tolerance.)  Should the re-solve fail, the stopped
     solve is run on from the iterate it stopped at (``sdp.IPMState``), to its end at its own
-    margin: the iterates of the solve never stopped, so the point it would have returned.  The re-solve is ``optional`` (a diverged structured solve, the
-    sign of a margin too large for the problem, is not handed to Clarabel) since a point is
-    at hand either way: on ``lpv_wu96`` the re-solve at the point's scale diverges, Clarabel
-    then failed too (3.7 CPU s), and the completion was solved again from the start
-    (30 + 25 + 46 iterations; now 30 + 25 + 16).
+    margin: the iterates of the solve never stopped, so the point it would have returned.
+    The re-solve is ``optional`` (a diverged structured solve, the sign of a margin too
+    large for the problem, is not handed to Clarabel) since a point is at hand either way:
+    on ``lpv_wu96`` the re-solve at the point's scale diverges, Clarabel then failed too
+    (3.7 CPU s), and the completion was solved again from the start (30 + 25 + 46
+    iterations; now 30 + 25 + 16).
 
     Returns (v or None, statuses, compile_s, solve_s, first): ``first`` is the status of the
     solve at the data's margin run to the end (the completion, if the first one stopped),
