@@ -89,8 +89,8 @@ def main():
                     prob.solve(solver=cp.CLARABEL, tol_gap_rel=1e-10, tol_gap_abs=1e-12,
                                tol_feas=1e-10, chordal_decomposition_enable=False)
                 values.append(float(r @ v.value))
-            print(f"   direction {trial}, δ = {delta:.0e}: width {(values[1] - values[0]) / np.linalg.norm(x):.3f}"
-                  f" ({prob.status})")
+            width = (values[1] - values[0]) / np.linalg.norm(x)
+            print(f"   direction {trial}, δ = {delta:.0e}: width {width:.3f} ({prob.status})")
 
     n = asm.basis.shape[1]
     trace = np.zeros(nv)
@@ -104,10 +104,12 @@ def main():
                 sdp.STEP_FRACTION = fraction
                 runs.append(sdp.minimize(groups, eps, nv, cost + w * trace, bounds, **tol))
             base = runs[0].v
-            spread = max(np.max(np.abs(r.v[ix] - base[ix])) for r in runs) / np.max(np.abs(base[ix]))
+            spread = (max(np.max(np.abs(r.v[ix] - base[ix])) for r in runs)
+                      / np.max(np.abs(base[ix])))
             t_spread = max(abs(r.v[it] - base[it]) for r in runs) / base[it]
-            print(f"   w = {w:.0e}: iterations {[r.iterations for r in runs]}, X spread {spread:.1e},"
-                  f" t spread {t_spread:.1e}, t / t*(w = 0) − 1 = {base[it] / t_opt - 1:.1e}")
+            print(f"   w = {w:.0e}: iterations {[r.iterations for r in runs]},"
+                  f" X spread {spread:.1e}, t spread {t_spread:.1e},"
+                  f" t / t*(w = 0) − 1 = {base[it] / t_opt - 1:.1e}")
     finally:
         sdp.STEP_FRACTION = saved
 
