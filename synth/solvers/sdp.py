@@ -80,8 +80,18 @@ def _kron_plan(c: Congruence) -> list[tuple[float, int, int, tuple, tuple]]:
 
 
 def _csr(A: np.ndarray):
-    """A as a CSR matrix when at most :data:`SPARSE_DENSITY` of it is nonzero, else None."""
-    return sp.csr_array(A) if np.count_nonzero(A) <= SPARSE_DENSITY * A.size else None
+    """A as a CSR matrix when at most :data:`SPARSE_DENSITY` of it is nonzero, else None.
+
+    Built from the flat indices of the nonzeros (the arrays ``scipy.sparse.csr_array(A)``
+    builds, in a third less time: it goes through COO and a two-index ``nonzero``)."""
+    idx = np.flatnonzero(A)
+    if idx.size > SPARSE_DENSITY * A.size:
+        return None
+    index = np.int32 if max(idx.size, A.shape[1]) < 2 ** 31 - 1 else np.int64
+    rows, cols = np.divmod(idx, A.shape[1])
+    indptr = np.zeros(A.shape[0] + 1, dtype=index)
+    np.cumsum(np.bincount(rows, minlength=A.shape[0]), out=indptr[1:])
+    return sp.csr_array((A.reshape(-1)[idx], cols.astype(index), indptr), shape=A.shape)
 
 
 class BlockBatch:

@@ -4,6 +4,7 @@ import cvxpy as cp
 import numpy as np
 import pytest
 import scipy.linalg as sla
+import scipy.sparse as sp
 
 import synth.solvers.sdp as sdp
 from synth.solvers.lmi_core import cvx_problem, sym_basis
@@ -251,6 +252,19 @@ def test_step_length_over_batches_is_the_least_boundary(binding):
         expected = 1.0 if binding is None else fraction * 0.5
         assert _step(batches, fraction) == pytest.approx(expected, rel=1e-8)
         assert set(formed) <= {0, binding}
+
+
+def test_csr_copy_is_scipys_and_only_for_sparse_coefficients():
+    # The CSR arrays of sdp._csr equal scipy's own conversion of the dense matrix (also with
+    # empty rows); above SPARSE_DENSITY nonzero there is none.
+    rng = np.random.default_rng(6)
+    A = rng.standard_normal((9, 40)) * (rng.random((9, 40)) < 0.1)
+    A[[2, 5]] = 0.0
+    got, ref = sdp._csr(A), sp.csr_array(A)
+    for name in ("indptr", "indices", "data"):
+        assert np.array_equal(getattr(got, name), getattr(ref, name))
+    assert got.has_canonical_format and np.array_equal(got.toarray(), A)
+    assert sdp._csr(rng.standard_normal((9, 40))) is None
 
 
 def test_lower_inverse_matches_the_triangular_solve():
