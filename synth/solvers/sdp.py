@@ -501,10 +501,11 @@ def solve_lmi(batches: list[BlockBatch], c: np.ndarray, *, gap_tol: float = 1e-8
                 inverses[g] = _lower_inverse(LZ[g])
             return inverses[g]
 
+        residual_term = [Si @ r @ Zk for Si, r, Zk in zip(S_inv, rp, Z)]   # S⁻¹ R_p Z
+
         def direction(Rc_term):
             """(Δv, ΔS, ΔZ) for S⁻¹R_c = Rc_term (per block)."""
-            h = -rd + sum(b.adjoint(T - Si @ r @ Zk)
-                          for b, T, Si, r, Zk in zip(batches, Rc_term, S_inv, rp, Z))
+            h = -rd + sum(b.adjoint(T - P) for b, T, P in zip(batches, Rc_term, residual_term))
             dv = sla.cho_solve(chol, h)
             dS = [b.apply(dv) + r for b, r in zip(batches, rp)]
             dZ = [_sym(T - Si @ d @ Zk) for T, Si, d, Zk in zip(Rc_term, S_inv, dS, Z)]
