@@ -386,8 +386,9 @@ def _step(batches: list[tuple[np.ndarray, np.ndarray, Callable[[], np.ndarray]]]
           fraction: float) -> float:
     """min(1, fraction · α_max) for S_g + α dS_g ⪰ 0 in every batch g = (S, dS, L⁻¹ getter).
 
-    The batches are taken in the order given (the largest first: it binds on most steps,
-    89 % on the Sect. 3.5.3 problem), with a running bound α' on α_max starting at
+    The batches are taken in the order given (the largest first: on the Sect. 3.5.3 problem
+    at L = 5 it binds below a full step on 84 % of the steps, a later batch lowers the bound
+    on 12 %), with a running bound α' on α_max starting at
     1 / fraction (a full step): the first batch's α_max is computed by :func:`_max_step`
     below α'; each later one is first tested at α' by one Cholesky factorization of
     S + α' dS, and its α_max is computed (``L⁻¹`` formed) only when that fails, i.e. when
