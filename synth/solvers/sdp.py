@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 
 #: Largest fraction of nonzero coefficients at which a batch's products go sparse.
@@ -80,8 +80,18 @@ def _kron_plan(c: Congruence) -> list[tuple[float, int, int, tuple, tuple]]:
 
 
 def _csr(A: np.ndarray):
-    """A as a CSR matrix when at most :data:`SPARSE_DENSITY` of it is nonzero, else None."""
-    return sp.csr_array(A) if np.count_nonzero(A) <= SPARSE_DENSITY * A.size else None
+    """A as a CSR matrix when at most :data:`SPARSE_DENSITY` of it is nonzero, else None.
+
+    Built from the flat indices of the nonzeros (the arrays ``scipy.sparse.csr_array(A)``
+    builds, in a third less time: it goes through COO and a two-index ``nonzero``)."""
+    idx = np.flatnonzero(A)
+    if idx.size > SPARSE_DENSITY * A.size:
+        return None
+    index = np.int32 if max(idx.size, A.shape[1]) < 2 ** 31 - 1 else np.int64
+    rows, cols = np.divmod(idx, A.shape[1])
+    indptr = np.zeros(A.shape[0] + 1, dtype=index)
+    np.cumsum(np.bincount(rows, minlength=A.shape[0]), out=indptr[1:])
+    return sp.csr_array((A.reshape(-1)[idx], cols.astype(index), indptr), shape=A.shape)
 
 
 class BlockBatch:
@@ -102,21 +112,20 @@ class BlockBatch:
         m = flat.shape[0]
         self.F0 = np.ascontiguousarray(F0, float)
         self.flat = np.ascontiguousarray(flat, float)
-        self.rows = np.ascontiguousarray(
-            self.flat.reshape(m, K, s, s).transpose(1, 2, 0, 3)).reshape(K, s, m * s)
         self.K, self.m, self.s = K, m, s
         #: Blocks per chunk of the Schur complement: about SCHUR_CHUNK_BYTES of G (or W).
         self.chunk = max(1, SCHUR_CHUNK_BYTES // (8 * m * s * s))
         self._sparse = _csr(self.flat)
         self._sparse_t = None if self._sparse is None else self._sparse.T.tocsr()
-        if self._sparse is not None:                   # the CSR columns of each Schur chunk
-            self._sparse_chunks = [self._sparse[:, k0 * s * s:min(K, k0 + self.chunk) * s * s]
-                                   for k0 in range(0, K, self.chunk)]
+        self._general: tuple | None = None              # see _general_layouts
         self.congruence = congruence
         if congruence is not None:
             c = congruence
             self._x = np.arange(c.start, c.start + c.size)
-            self._rest = np.setdiff1d(np.arange(m), self._x)
+            # The other variables with a coefficient in this batch (a variable without one
+            # has a zero row and column in its Schur complement).
+            rest = np.setdiff1d(np.arange(m), self._x)
+            self._rest = rest[np.any(self.flat[rest] != 0.0, axis=1)]
             self._rest_rows = np.ascontiguousarray(
                 self.flat[self._rest].reshape(-1, K, s, s).transpose(1, 2, 0, 3)
             ).reshape(K, s, -1)
@@ -124,6 +133,24 @@ class BlockBatch:
             n = c.basis.shape[1]
             self._project = np.kron(np.eye(c.terms[0][0].shape[1]),
                                     c.basis.reshape(c.basis.shape[0], n * n).T)
+
+    @property
+    def rows(self) -> np.ndarray:
+        """The (K, s, m·s) layout of the coefficients (formed on first use)."""
+        return self._general_layouts()[0]
+
+    def _general_layouts(self) -> tuple:
+        """(``rows``, the CSR columns of each Schur chunk or None), formed on the first
+        Schur complement in the general form: a batch in Kronecker form never needs them."""
+        if self._general is None:
+            K, m, s = self.K, self.m, self.s
+            rows = np.ascontiguousarray(
+                self.flat.reshape(m, K, s, s).transpose(1, 2, 0, 3)).reshape(K, s, m * s)
+            chunks = None if self._sparse is None else [
+                self._sparse[:, k0 * s * s:min(K, k0 + self.chunk) * s * s]
+                for k0 in range(0, K, self.chunk)]
+            self._general = (rows, chunks)
+        return self._general
 
     def apply(self, v: np.ndarray) -> np.ndarray:
         """Σ_i v_i F_ik per block: (K, s, s)."""
@@ -153,12 +180,13 @@ class BlockBatch:
         M = np.zeros((m, m))
         sparse = self._sparse is not None
         left, right = (S_inv, Z) if sparse else (R, Lz)
+        rows, chunks = self._general_layouts()
         for c, k0 in enumerate(range(0, self.K, self.chunk)):
             k1 = min(self.K, k0 + self.chunk)
-            G = ((left[k0:k1] @ self.rows[k0:k1]).reshape(k1 - k0, s * m, s)
+            G = ((left[k0:k1] @ rows[k0:k1]).reshape(k1 - k0, s * m, s)
                  @ right[k0:k1]).reshape(k1 - k0, s, m, s)
             if sparse:                                  # rows (k, a, d), columns j
-                M += self._sparse_chunks[c] @ np.ascontiguousarray(
+                M += chunks[c] @ np.ascontiguousarray(
                     G.transpose(0, 1, 3, 2)).reshape(-1, m)
             else:
                 G = np.ascontiguousarray(G.transpose(2, 0, 1, 3)).reshape(m, -1)
@@ -177,21 +205,25 @@ class BlockBatch:
         """
         c, K, m, s = self.congruence, self.K, self.m, self.s
         Mb, n = c.terms[0][0].shape[1], c.basis.shape[1]
+        halves: dict[tuple, np.ndarray] = {}             # (S⁻¹ or Z) · factors[y]
         products: dict[tuple, np.ndarray] = {}
 
         def product(side: str, x: int, y: int) -> np.ndarray:
             key = (side, x, y)
             if key not in products:
-                mid = S_inv if side == "S" else Z
-                products[key] = np.swapaxes(c.factors[x], -1, -2) @ (mid @ c.factors[y])
+                if (side, y) not in halves:
+                    halves[side, y] = (S_inv if side == "S" else Z) @ c.factors[y]
+                products[key] = np.swapaxes(c.factors[x], -1, -2) @ halves[side, y]
             return products[key]
 
-        left = np.concatenate([
-            (coef * c.terms[t][0][:, :, None, None] * product("S", *sk)[:, None]).reshape(K, -1)
-            for coef, t, _, sk, _ in self._plan])
-        right = np.concatenate([
-            (c.terms[u][0][:, :, None, None] * product("Z", *zk)[:, None]).reshape(K, -1)
-            for _, _, u, _, zk in self._plan])
+        left = np.empty((len(self._plan), K, Mb, n, n))   # rows (entry, k), as one GEMM
+        right = np.empty_like(left)
+        for e, (coef, t, u, sk, zk) in enumerate(self._plan):
+            np.multiply(coef * c.terms[t][0][:, :, None, None], product("S", *sk)[:, None],
+                        out=left[e])
+            np.multiply(c.terms[u][0][:, :, None, None], product("Z", *zk)[:, None],
+                        out=right[e])
+        left, right = left.reshape(-1, Mb * n * n), right.reshape(-1, Mb * n * n)
         full = (left.T @ right).reshape(Mb, n, n, Mb, n, n).transpose(0, 5, 1, 3, 2, 4)
         M = np.zeros((m, m))
         xx = self._project.T @ full.reshape(Mb * n * n, Mb * n * n) @ self._project
@@ -224,9 +256,24 @@ RESCALE_GAP = 0.1
 
 
 @dataclass(frozen=True)
+class IPMState:
+    """Where a solve stopped by its ``rescale`` stands: the iteration, the iterate (v in the
+    solver's variables, S and Z per batch) and the stall rule's record.  ``solve_lmi(...,
+    start=state)`` on the same problem runs the solve on from there, with the iterates, and
+    so the result, of the same solve never stopped."""
+
+    iteration: int
+    v: np.ndarray
+    S: tuple[np.ndarray, ...]
+    Z: tuple[np.ndarray, ...]
+    best_gap: float
+    stalled_for: int
+
+
+@dataclass(frozen=True)
 class IPMResult:
     """``v`` at convergence or at a "rescale" stop (None otherwise), the reason, iterations,
-    final measures."""
+    final measures, and after a "rescale" stop the :class:`IPMState` to resume from."""
 
     v: np.ndarray | None
     status: str
@@ -234,6 +281,7 @@ class IPMResult:
     gap: float
     primal_infeasibility: float
     dual_infeasibility: float
+    state: IPMState | None = None
 
 
 def batches_from_rows(groups, eps, fixed: dict[int, float]) -> list[BlockBatch]:
@@ -272,6 +320,31 @@ def bound_batch(bounds, nv: int) -> BlockBatch | None:
     return BlockBatch(np.array(f0).reshape(-1, 1, 1), np.array(coef).T)
 
 
+#: Block size from which :func:`_lower_inverse` substitutes by rows instead of calling
+#: numpy's general inverse (LU with an identity right-hand side): 2.3× faster on the
+#: (100, 12, 12) factors of the Sect. 3.5.3 problem, 3× on (125, 24, 24); slower below.
+ROW_SUBSTITUTION_SIZE = 8
+
+
+def _lower_inverse(L: np.ndarray) -> np.ndarray:
+    """L_k⁻¹ for a batch of nonsingular lower-triangular blocks (K, s, s).
+
+    From :data:`ROW_SUBSTITUTION_SIZE` on, by forward substitution on the rows of
+    L X = I, batched over the blocks: row i of X is (e_i − Σ_{j<i} L_ij X_j) / L_ii, one
+    batched product per row (backward stable like LAPACK's triangular inverse).
+    """
+    K, s, _ = L.shape
+    if s < ROW_SUBSTITUTION_SIZE:
+        return np.linalg.inv(L)
+    X = np.zeros_like(L)
+    d = 1.0 / np.diagonal(L, axis1=-2, axis2=-1)
+    for i in range(s):
+        row = -np.einsum("kj,kjl->kl", L[:, i, :i], X[:, :i, :]) if i else np.zeros((K, s))
+        row[:, i] += 1.0
+        X[:, i, :] = row * d[:, i, None]
+    return X
+
+
 def _sym(W: np.ndarray) -> np.ndarray:
     return 0.5 * (W + np.swapaxes(W, -1, -2))
 
@@ -282,50 +355,61 @@ def _alpha(W: np.ndarray) -> float:
     return 1e6 if lam >= -1e-6 else -1.0 / lam
 
 
-def _max_step(S: np.ndarray, L_inv: np.ndarray, dS: np.ndarray) -> float:
-    """Largest α (capped at 1e6) with S + α dS ⪰ 0 for every block, S = LLᵀ ≻ 0.
+def _max_step(S: np.ndarray, L_inv: np.ndarray, dS: np.ndarray, bound: float = 1e6) -> float:
+    """min(``bound``, α_max) for the largest α_max (capped at 1e6) with S + α dS ⪰ 0 for
+    every block, S = LLᵀ ≻ 0.
 
     α is found from the eigenvalues of W_k = L_k⁻¹ dS_k L_k⁻ᵀ on the blocks likely to
     bind: the :data:`STEP_CANDIDATES` / 2 with the least diagonal entry of W_k (an upper
     bound of λ_min) and as many with the least Gershgorin bound (a lower bound).  One
-    Cholesky factorization of S + α(1 - 1e-9) dS then proves that no other block binds;
-    only when it fails (8 % of the steps on the Sect. 3.5.3 problem) are the eigenvalues of
-    every block computed.
+    Cholesky factorization of S + α'(1 - 1e-9) dS, α' = min(α, ``bound``), then proves that
+    no other block binds below α'; only when it fails (8 % of the steps on the Sect. 3.5.3
+    problem) are the eigenvalues of every block computed.
     """
     W = _sym(L_inv @ dS @ np.swapaxes(L_inv, -1, -2))
     if W.shape[0] <= STEP_CANDIDATES:
-        return _alpha(W)
+        return min(bound, _alpha(W))
     diag = np.diagonal(W, axis1=-2, axis2=-1)
     gershgorin = 2.0 * diag - np.sum(np.abs(W), axis=-1)
     half = STEP_CANDIDATES // 2
     likely = np.union1d(np.argsort(diag.min(axis=-1))[:half],
                         np.argsort(gershgorin.min(axis=-1))[:half])
-    alpha = _alpha(W[likely])
+    alpha = min(bound, _alpha(W[likely]))
     try:
         np.linalg.cholesky(S + (alpha * (1.0 - 1e-9)) * dS)
         return alpha
     except np.linalg.LinAlgError:
-        return _alpha(W)
+        return min(bound, _alpha(W))
 
 
-def _step(S: np.ndarray, dS: np.ndarray, fraction: float,
-          inverse_factor: Callable[[], np.ndarray]) -> float:
-    """min(1, fraction · α_max) for S + α dS ⪰ 0 (α_max of :func:`_max_step`).
+def _step(batches: list[tuple[np.ndarray, np.ndarray, Callable[[], np.ndarray]]],
+          fraction: float) -> float:
+    """min(1, fraction · α_max) for S_g + α dS_g ⪰ 0 in every batch g = (S, dS, L⁻¹ getter).
 
-    A full step (fraction · α_max ≥ 1) is recognized by one Cholesky factorization of
-    S + dS / fraction, a sixth of the cost of the block eigenvalues; only otherwise is
-    ``inverse_factor()`` (L⁻¹ for S = LLᵀ) formed and α_max computed.
+    The batches are taken in the order given (the largest first: on the Sect. 3.5.3 problem
+    at L = 5 it binds below a full step on 84 % of the steps, a later batch lowers the bound
+    on 12 %), with a running bound α' on α_max starting at
+    1 / fraction (a full step): the first batch's α_max is computed by :func:`_max_step`
+    below α'; each later one is first tested at α' by one Cholesky factorization of
+    S + α' dS, and its α_max is computed (``L⁻¹`` formed) only when that fails, i.e. when
+    it binds below α'.
     """
-    try:
-        np.linalg.cholesky(S + dS / fraction)
-        return 1.0
-    except np.linalg.LinAlgError:
-        return min(1.0, fraction * _max_step(S, inverse_factor(), dS))
+    bound = 1.0 / fraction
+    for g, (S, dS, inverse_factor) in enumerate(batches):
+        if g > 0:
+            try:
+                np.linalg.cholesky(S + bound * dS)
+                continue
+            except np.linalg.LinAlgError:
+                pass
+        bound = _max_step(S, inverse_factor(), dS, bound)
+    return min(1.0, fraction * bound)
 
 
 def solve_lmi(batches: list[BlockBatch], c: np.ndarray, *, gap_tol: float = 1e-8,
               feas_tol: float = 1e-8, max_iter: int = 80,
-              rescale: Callable[[np.ndarray], bool] | None = None) -> IPMResult:
+              rescale: Callable[[np.ndarray], bool] | None = None,
+              start: IPMState | None = None) -> IPMResult:
     """Minimize cᵀv subject to every block of ``batches`` being positive semidefinite.
 
     Residuals are measured relative to the size of the data and of the iterate (Clarabel's
@@ -341,7 +425,8 @@ def solve_lmi(batches: list[BlockBatch], c: np.ndarray, *, gap_tol: float = 1e-8
     objective gap below :data:`RESCALE_GAP` whether the problem solved is the wrong one (its
     data depend on the size of the solution, as the margins of
     :func:`synth.solvers.lmi_core.solve_two_stage` do); if it answers True the solve stops
-    there with status "rescale" and that iterate, for the caller to re-solve.
+    there with status "rescale", that iterate and its :class:`IPMState`, for the caller to
+    re-solve, or to run on from ``start`` = that state.
     """
     m = c.size
     n_total = sum(b.K * b.s for b in batches)
@@ -349,16 +434,20 @@ def solve_lmi(batches: list[BlockBatch], c: np.ndarray, *, gap_tol: float = 1e-8
     norm_f0 = max(float(np.max(np.abs(b.F0))) for b in batches)
     # SDPT3's starting point: scaled identities large enough for the data.
     S, Z = [], []
-    for b in batches:
+    for b in batches if start is None else ():
         s = b.s
         norms = np.linalg.norm(b.flat, axis=1)
         eta = max(10.0, np.sqrt(s), float(np.linalg.norm(b.F0)), float(norms.max()))
         xi = max(10.0, np.sqrt(s), s * float(np.max((1.0 + np.abs(c)) / (1.0 + norms))))
         S.append(np.broadcast_to(eta * np.eye(s), b.F0.shape).copy())
         Z.append(np.broadcast_to(xi * np.eye(s), b.F0.shape).copy())
-    v = np.zeros(m)
+    order = sorted(range(len(batches)), key=lambda g: -batches[g].K * batches[g].s ** 2)
+    v, first = np.zeros(m), 0
     gap = pinf = dinf = np.inf
     best_gap, stalled_for, close = np.inf, 0, False
+    if start is not None:
+        first, v, S, Z = start.iteration, start.v, list(start.S), list(start.Z)
+        best_gap, stalled_for = start.best_gap, start.stalled_for
 
     def stop(status: str, it: int) -> IPMResult:
         if status != "optimal" and close:
@@ -366,7 +455,7 @@ def solve_lmi(batches: list[BlockBatch], c: np.ndarray, *, gap_tol: float = 1e-8
         return IPMResult(v if status in ("optimal", "inaccurate") else None, status, it, gap,
                          pinf, dinf)
 
-    for it in range(max_iter):
+    for it in range(first, max_iter):
         rp = [b.F0 + b.apply(v) - Sk for b, Sk in zip(batches, S)]
         rd = c - sum(b.adjoint(Zk) for b, Zk in zip(batches, Z))
         pobj = float(c @ v)
@@ -387,7 +476,8 @@ def solve_lmi(batches: list[BlockBatch], c: np.ndarray, *, gap_tol: float = 1e-8
             return stop("optimal", it)
         if (rescale is not None and gap < RESCALE_GAP and pinf < feas_tol
                 and dinf < feas_tol and rescale(v)):
-            return IPMResult(v, "rescale", it, gap, pinf, dinf)
+            return IPMResult(v, "rescale", it, gap, pinf, dinf,
+                             IPMState(it, v, tuple(S), tuple(Z), best_gap, stalled_for))
         if close:
             stalled_for = stalled_for + 1 if gap > 0.9 * best_gap else 0
             best_gap = min(best_gap, gap)
@@ -395,7 +485,7 @@ def solve_lmi(batches: list[BlockBatch], c: np.ndarray, *, gap_tol: float = 1e-8
                 return stop("inaccurate", it)
         mu = complementarity / n_total
         try:
-            LS_inv = [np.linalg.inv(np.linalg.cholesky(Sk)) for Sk in S]   # S, Z ≻ 0 or raise
+            LS_inv = [_lower_inverse(np.linalg.cholesky(Sk)) for Sk in S]  # S, Z ≻ 0 or raise
             LZ = [np.linalg.cholesky(Zk) for Zk in Z]
             S_inv = [np.swapaxes(Li, -1, -2) @ Li for Li in LS_inv]
             M = sum(b.schur(Li, L, Si, Zk)
@@ -409,23 +499,22 @@ def solve_lmi(batches: list[BlockBatch], c: np.ndarray, *, gap_tol: float = 1e-8
         def LZ_inv(g: int) -> np.ndarray:
             """LZ[g]⁻¹, formed once per iteration and only if a dual step needs it."""
             if g not in inverses:
-                inverses[g] = np.linalg.inv(LZ[g])
+                inverses[g] = _lower_inverse(LZ[g])
             return inverses[g]
+
+        residual_term = [Si @ r @ Zk for Si, r, Zk in zip(S_inv, rp, Z)]   # S⁻¹ R_p Z
 
         def direction(Rc_term):
             """(Δv, ΔS, ΔZ) for S⁻¹R_c = Rc_term (per block)."""
-            h = -rd + sum(b.adjoint(T - Si @ r @ Zk)
-                          for b, T, Si, r, Zk in zip(batches, Rc_term, S_inv, rp, Z))
+            h = -rd + sum(b.adjoint(T - P) for b, T, P in zip(batches, Rc_term, residual_term))
             dv = sla.cho_solve(chol, h)
             dS = [b.apply(dv) + r for b, r in zip(batches, rp)]
             dZ = [_sym(T - Si @ d @ Zk) for T, Si, d, Zk in zip(Rc_term, S_inv, dS, Z)]
             return dv, dS, dZ
 
         def steps(dS, dZ, fraction):
-            ap = min(_step(Sk, d, fraction, lambda Li=Li: Li)
-                     for Sk, d, Li in zip(S, dS, LS_inv))
-            ad = min(_step(Zk, d, fraction, lambda g=g: LZ_inv(g)) for g, (Zk, d) in
-                     enumerate(zip(Z, dZ)))
+            ap = _step([(S[g], dS[g], lambda g=g: LS_inv[g]) for g in order], fraction)
+            ad = _step([(Z[g], dZ[g], lambda g=g: LZ_inv(g)) for g in order], fraction)
             return ap, ad
 
         # Predictor (σ = 0): S⁻¹R_c = -Z.
@@ -446,13 +535,28 @@ def solve_lmi(batches: list[BlockBatch], c: np.ndarray, *, gap_tol: float = 1e-8
     return stop("max_iterations", max_iter)
 
 
+
+_CONTROLLER: list[ThreadpoolController] = []
+
+
+def _blas_controller() -> ThreadpoolController:
+    """One :class:`threadpoolctl.ThreadpoolController`, made at the first solve (by then numpy's
+    and scipy's BLAS are loaded): ``threadpool_limits`` inspects every loaded library at each
+    call, 6 ms per solve."""
+    if not _CONTROLLER:
+        _CONTROLLER.append(ThreadpoolController())
+    return _CONTROLLER[0]
+
+
 def minimize(groups, eps, nv: int, cost: np.ndarray, bounds,
-             rescale: Callable[[np.ndarray], bool] | None = None, **tolerances) -> IPMResult:
+             rescale: Callable[[np.ndarray], bool] | None = None,
+             start: IPMState | None = None, **tolerances) -> IPMResult:
     """min cost·v s.t. mat(rows_g @ [1; v]) ⪰ ε_g I per group and (index, lo, hi) box bounds.
 
     The form of ``synth.solvers.lmi_core.cvx_problem``; variables with lo == hi are substituted
     (an equality has no interior for the method to start from).  ``rescale`` is that of
-    :func:`solve_lmi`, called with the whole vector (fixed entries included).
+    :func:`solve_lmi`, called with the whole vector (fixed entries included); ``start`` is
+    the :class:`IPMState` of a stopped solve of the same problem, run on from there.
     """
     fixed = {i: lo for i, lo, hi in bounds if lo is not None and lo == hi}
     free = [i for i in range(nv) if i not in fixed]
@@ -470,8 +574,8 @@ def minimize(groups, eps, nv: int, cost: np.ndarray, bounds,
     # One BLAS thread: multithreaded OpenBLAS sums in an order that depends on the thread
     # count, and an interior-point path amplifies the last bits (the same spec must give the
     # same numbers on every machine); the products here are too small to gain from threads.
-    with threadpool_limits(limits=1, user_api="blas"):
+    with _blas_controller().limit(limits=1, user_api="blas"):
         res = solve_lmi(batches, cost[free],
                         rescale=None if rescale is None else (lambda w: rescale(whole(w))),
-                        **tolerances)
+                        start=start, **tolerances)
     return res if res.v is None else dataclasses.replace(res, v=whole(res.v))
