@@ -424,7 +424,11 @@ def of_controller_point(terms: OFConstantTerms, A, phi, psi, dpsi, rho_dot) -> L
 try:                     # the gufuncs behind numpy.linalg.solve, without its Python wrapper
     from numpy.linalg._umath_linalg import solve1 as _solve_vector
 except ImportError:      # pragma: no cover - a numpy without the module: the public wrapper
-    _solve_vector = np.linalg.solve
+    def _solve_vector(M, b, out=None):
+        x = np.linalg.solve(M, np.asarray(b, float)[..., None])[..., 0]
+        if out is not None:
+            out[...] = x
+        return x if out is None else out
 
 
 def solve_vector(M: np.ndarray, b) -> np.ndarray:
@@ -456,63 +460,86 @@ def _folded(blocks: AffineBlocks, E: np.ndarray) -> list[dict[str, np.ndarray]]:
 
 @dataclass(frozen=True)
 class TustinStep:
-    """One bilinear step of the controller (3.35) as one linear system, linear in weights.
+    """One bilinear step of the controller (3.35) as one 2n × 2n linear system.
 
     With S = X Y - I, the bracket ``core`` of the A_K formula (:func:`of_controller_point`),
-    A_K = -N⁻¹ core Y⁻¹, B_K = N⁻¹ B_x, C_K = C_y Y⁻¹ (N = X - Y⁻¹, so that
-    I ∓ hA_K/2 = N⁻¹ (S ± h core/2) Y⁻¹), the update
-    x⁺ = (I - hA_K/2)⁻¹ [(I + hA_K/2) x + h B_K y] equals x + h Y s with
-    (S + h core/2) s = B_x y - core z and Y z = x, and u = C_y z + D_K y.  In the unknown
-    v = z + h s/2 the core enters once, core v + S s = B_x y; its one term that is not
-    polynomial in the weights, Y⁻¹Ẏ, enters through a = Y⁻¹Ẏ v.  With core' = core - Y⁻¹Ẏ
-    the unknowns (s, v, a, y) solve
+    A_K = -N⁻¹ core Y⁻¹, B_K = N⁻¹ B_x, C_K = C_y Y⁻¹ and N = X - Y⁻¹ (so N Y = S,
+    I ∓ hA_K/2 = N⁻¹ (S ± h core/2) Y⁻¹), the update x⁺ = (I - hA_K/2)⁻¹ [(I + hA_K/2) x +
+    h B_K y] is x⁺ = x + h Y s with (S + h core/2) s = B_x y - core z and Y z = x, and
+    u = C_y z + D_K y.  In v = z + h s/2 the core enters once, S s + core v = B_x y; its one
+    term that is not polynomial in the weights, Y⁻¹Ẏ, is cleared by multiplying that row by
+    Y (K = Y core = Ẏ + Y core′).  The unknowns (s, v) solve
 
-        [ -h/2 Y   Y      0   0   ] = x
-        [ S        core'  I  -B_x ] = 0
-        [ 0        Ẏ     -Y   0   ] = 0
-        [ 0        0      0   I   ] = y
+        [ -h/2 Y   Y ] [s]   [ x       ]
+        [  Y S     K ] [v] = [ Y B_x y ],
 
-    and x⁺ - x = h Y s, u = C_y (v - h s/2) + D_K y are the product of the output matrix
-    [[hY, 0, 0, 0], [-h/2 C_y, C_y, 0, D_K]] with the solution.  Every block is linear in
-    the weights — the products w_x ⊗ w_y of the folded weights of X and Y
-    (:func:`fold_matrix`), their products with the varying entries α of A(ρ), α itself, and
-    ψ̇_i = ∂ψ_i/∂ρ · ρ̇ of the varying ψ_i — and only core' depends on α: :meth:`solve`
-    forms the matrix and the output matrix by one product of the weights
-    [w_x ⊗ w_y, ψ̇, w_x ⊗ w_y ⊗ α] with ``coeffs`` (α alone, in -Aᵀ of (3.42), rides on the
-    first pair, whose weight is 1; the last weights enter core' only).
+    and x⁺ = x + h Y s, u = C_y (v - h s/2) + D_K y.  This is the (3n + ny)-square system
+    of s, v, a = Y⁻¹Ẏ v and y with a and y eliminated; the increment h Y s stays an unknown,
+    so x⁺ - x is not a difference of two O(x) numbers.
+
+    Every block is linear in the weights ω = [w_y ⊗ w_x ⊗ w_y, ∂ψ_i/∂ρ_j ρ̇_j] (the folded
+    basis weights, :func:`fold_matrix`, whose first entries are 1), except K's terms in the
+    varying entries α of A(ρ), linear in ω ⊗ [1, α].  :meth:`solve` makes two products:
+    [1, α] with ``alpha_coeffs`` writes the rows of ``coeffs`` of the block row [Y S, K],
+    then ``coeffs`` with ω gives in one vector the system, the matrix
+    W = [[D_K, 0], [0, I], [Y B_x, 0]] and the output matrix
+    O = [[I, hY, 0, 0], [0, -h/2 C_y, C_y, I]].  Both products, W [y; x] (= [D_K y; x; Y B_x y])
+    and the solve write into arrays allocated here (numpy ``out=``) through fixed views,
+    around a buffer [y, x, s, v, D_K y, rhs]; O times its part [x, s, v, D_K y] is [x⁺; u].
+    Each call overwrites all it reads, so a step depends on its arguments only; one
+    instance must not run two steps at once (threads).
 
     Attributes
     ----------
-    coeffs : ndarray, shape (len(weights), N² + (n + nu) N)
-        The system's matrix (N = 3n + ny), then the output matrix, row-major; the first
-        weight is 1 (that of the constant basis functions).
+    alpha_coeffs : ndarray, shape (1 + nα, 2n² · len(ω))
+        The block row [Y S, K]'s coefficients of every weight, for [1, α] (entry, then
+        weight, row-major).
+    coeffs : ndarray, shape (4n² + (nu + 2n)(ny + n) + (n + nu)(3n + nu), len(ω))
+        The system (its rows 2n²…4n² rewritten at every step), W and O, row-major, per weight.
     n, ny, nu : int
         Controller states, measurements, inputs.
     """
 
+    alpha_coeffs: np.ndarray
     coeffs: np.ndarray
     n: int
     ny: int
     nu: int
 
-    def solve(self, weights, x: list, y: list) -> tuple[list, list]:
-        """(u, x⁺) as lists of floats from the weights (class docstring) and x, y (sequences
-        of floats)."""
-        n = self.n
-        N = 3 * n + self.ny
-        out = np.array(weights).dot(self.coeffs)
-        sol = solve_vector(out[:N * N].reshape(N, N), [*x, *[0.0] * (2 * n), *y])
-        res = out[N * N:].reshape(n + self.nu, N).dot(sol).tolist()
-        return res[n:], [a + b for a, b in zip(x, res[:n])]
+    def __post_init__(self):
+        n, ny, nu, nn = self.n, self.ny, self.nu, self.n * self.n
+        coeffs = self.coeffs.copy()                      # rows 2n²…4n² are written per step
+        R, buf = np.zeros(coeffs.shape[0]), np.zeros(5 * n + ny + nu)
+        w = 4 * nn + (nu + 2 * n) * (ny + n)
+        views = dict(coeffs=coeffs, _alpha_out=coeffs[2 * nn:4 * nn].reshape(-1), _R=R,
+                     _M=R[:4 * nn].reshape(2 * n, 2 * n), _W=R[4 * nn:w].reshape(nu + 2 * n, ny + n),
+                     _O=R[w:].reshape(n + nu, 3 * n + nu), _yx=buf[:ny + n],
+                     _sv=buf[ny + n:ny + 3 * n], _out=buf[ny:ny + 3 * n + nu],
+                     _w=buf[ny + 3 * n:], _b=buf[ny + 3 * n + nu:])
+        for name, value in views.items():
+            object.__setattr__(self, name, value)
+
+    def solve(self, weights, alpha, x, y) -> tuple[list, list]:
+        """(u, x⁺) as lists of floats from the weights ω, the varying entries α of A(ρ) and
+        x, y (class docstring; all sequences of floats)."""
+        np.dot([1.0, *alpha], self.alpha_coeffs, out=self._alpha_out)
+        np.dot(self.coeffs, weights, out=self._R)
+        self._yx[:] = [*y, *x]
+        np.dot(self._W, self._yx, out=self._w)
+        _solve_vector(self._M, self._b, out=self._sv)
+        res = self._O.dot(self._out).tolist()
+        return res[self.n:], res[:self.n]
 
 
 def tustin_step(terms: OFConstantTerms, Ex: np.ndarray, Ey: np.ndarray, y_varying,
                 a_constant: np.ndarray, a_entries, dt: float, parameters: int = 1) -> TustinStep:
     """The :class:`TustinStep` of :func:`of_constant_terms`'s controller at period ``dt``.
 
-    The weights are [w_x ⊗ w_y (row-major), the terms ∂ψ_i/∂ρ_j ρ̇_j of ψ̇_i for the i of
-    ``y_varying`` and j = 1, …, ``parameters`` (row-major), for each pair the α of
-    ``a_entries`` times the pair's weight].
+    The weights are [w_y,i w_x,k w_y,j for (i, k, j) row-major, then the terms
+    ∂ψ_i/∂ρ_j ρ̇_j of ψ̇_i for the i of ``y_varying`` and j = 1, …, ``parameters``
+    (row-major)]; the α are the entries ``a_entries`` of A(ρ), in that order.  A term linear
+    in w_y sits on the weight (i, 0, 0), one linear in w_x ⊗ w_y on (0, k, j), a constant on
+    (0, 0, 0) (the first folded weights are 1).
 
     Parameters
     ----------
@@ -524,7 +551,7 @@ def tustin_step(terms: OFConstantTerms, Ex: np.ndarray, Ey: np.ndarray, y_varyin
     a_constant : ndarray, shape (n, n)
         A(ρ) with its varying entries at 0 (plant coordinates).
     a_entries : sequence of (int, int)
-        The entries of A(ρ) that vary (their values α are weights, in this order).
+        The entries of A(ρ) that vary.
     dt : float
         Control period h (s).
     parameters : int, optional
@@ -533,58 +560,44 @@ def tustin_step(terms: OFConstantTerms, Ex: np.ndarray, Ey: np.ndarray, y_varyin
     xs, ys = _folded(terms.x, Ex), _folded(terms.y, Ey)
     n = a_constant.shape[0]
     ny, nu = xs[0]["BK"].shape[1], ys[0]["CK"].shape[0]
-    N, h, hat = 3 * n + ny, float(dt), terms.hat is not None
-    s, v, a, yy = 0, n, 2 * n, 3 * n                    # the unknowns' (and rows') offsets
+    h, hat = float(dt), terms.hat is not None
     As0, scale = a_constant * terms.a_scale, terms.a_scale
-
-    def blank():                                        # the system, then the output matrix
-        return np.zeros((N, N)), np.zeros((n + nu, N))
-
-    def put(B, rows, cols, value):
-        B[rows:rows + value.shape[0], cols:cols + value.shape[1]] += value
-
-    pairs, cores = [], []
-    for i, xi in enumerate(xs):
-        for j, yj in enumerate(ys):
-            B, O = blank()
-            X, Y = xi["X"], yj["Y"]
-            core = xi["E"] @ Y - xi["XB2"] @ yj["Ch"] - X @ As0 @ Y
-            if i == 0:
-                core += yj["Ah"]
-            if not hat:
-                core += xi["L"] @ yj["R"]
-            put(B, n, s, X @ Y)
-            if i == j == 0:
-                put(B, n, s, -np.eye(n))
-                if not hat:
-                    core -= As0.T
-                put(B, n, a, np.eye(n))
-                put(B, yy, yy, np.eye(ny))
-                put(O, n, yy, terms.DK_plant)
-            put(B, n, v, core)
-            if j == 0:
-                put(B, n, yy, -xi["BK"])
-            if i == 0:
-                put(B, 0, s, -0.5 * h * Y)
-                put(B, 0, v, Y)
-                put(B, a, a, -Y)
-                put(O, 0, s, h * Y)
-                put(O, n, s, -0.5 * h * yj["CK"])
-                put(O, n, v, yj["CK"])
-            pairs.append((B, O))
-            for k, l in a_entries:              # -X E_kl Y of X As Y, E_kl with T⁻¹AT's scale
-                cores.append(-scale[k, l] * np.outer(X[:, k], Y[l, :]))
-    if not hat:                                 # -As ᵀ of Â_K (3.42), on pair (0, 0)'s α
-        for e, (k, l) in enumerate(a_entries):  # (its weight w_x0 w_y0 is 1)
-            cores[e][l, k] -= scale[k, l]
-    for i in y_varying:                         # Ẏ = Σ_i Σ_j (∂ψ_i/∂ρ_j ρ̇_j) Y_i
-        B, O = blank()
-        put(B, 2 * n, v, terms.Y[i].reshape(n, n))
-        pairs.extend([(B, O)] * parameters)
-    for core in cores:                          # the pairs' α weights: core' only
-        B, O = blank()
-        put(B, n, v, core)
-        pairs.append((B, O))
-    coeffs = np.concatenate([np.stack([B.ravel() for B, _ in pairs]),
-                             np.stack([O.ravel() for _, O in pairs])], axis=1)
-    return TustinStep(coeffs, n, ny, nu)
+    triples = [(i, k, j) for i in range(len(ys)) for k in range(len(xs)) for j in range(len(ys))]
+    nw = len(triples) + len(y_varying) * parameters
+    top, W, O = np.zeros((nw, n, 2 * n)), np.zeros((nw, nu + 2 * n, ny + n)), \
+        np.zeros((nw, n + nu, 3 * n + nu))
+    row = np.zeros((1 + len(a_entries), nw, n, 2 * n))   # [Y S, K] of weight t, for [1, α]
+    for t, (i, k, j) in enumerate(triples):
+        Yi, X, Yj, xk, yj = ys[i]["Y"], xs[k]["X"], ys[j]["Y"], xs[k], ys[j]
+        core = xk["E"] @ Yj - xk["XB2"] @ yj["Ch"] - X @ As0 @ Yj    # core of pair (k, j)
+        if k == 0:
+            core += yj["Ah"]
+        if not hat:
+            core += xk["L"] @ yj["R"]
+        row[0, t, :, :n] = Yi @ X @ Yj                            # Y X Y of Y S
+        row[0, t, :, n:] = Yi @ core                              # Y core′
+        for e, (r, c) in enumerate(a_entries):                    # -Y X E_rc Y of Y X A_s Y
+            row[1 + e, t, :, n:] = -scale[r, c] * np.outer(Yi @ X[:, r], Yj[c, :])
+        if j == 0:
+            W[t, nu + n:, :ny] = Yi @ xk["BK"]                    # Y B_x
+        if k == 0 and j == 0:                                     # the terms linear in w_y
+            row[0, t, :, :n] -= Yi                                # -Y of Y S
+            if not hat:                                           # -Y A_sᵀ of Â_K (3.42)
+                row[0, t, :, n:] -= Yi @ As0.T
+                for e, (r, c) in enumerate(a_entries):
+                    row[1 + e, t, :, n + r] -= scale[r, c] * Yi[:, c]
+            top[t] = np.concatenate([-0.5 * h * Yi, Yi], axis=1)
+            O[t, :n, n:2 * n] = h * Yi
+            O[t, n:, n:2 * n] = -0.5 * h * ys[i]["CK"]
+            O[t, n:, 2 * n:3 * n] = ys[i]["CK"]
+    W[0, :nu, :ny] = terms.DK_plant                               # constants: D_K y, x;
+    W[0, nu:nu + n, ny:] = np.eye(n)                              # x, D_K y of x⁺, u
+    O[0, :n, :n] = np.eye(n)
+    O[0, n:, 3 * n:] = np.eye(nu)
+    t = len(triples)
+    for i in y_varying:                                           # Ẏ = Σ ψ̇_i Y_i in K
+        row[0, t:t + parameters, :, n:] = terms.Y[i].reshape(n, n)
+        t += parameters
+    flat = [M.reshape(nw, -1).T for M in (top, np.zeros((nw, 2 * n * n)), W, O)]
+    return TustinStep(row.transpose(0, 2, 3, 1).reshape(1 + len(a_entries), -1),
+                      np.concatenate(flat), n, ny, nu)

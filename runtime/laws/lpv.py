@@ -527,10 +527,9 @@ class LPVOutputFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
         px, py = self._sizes
         wx, wy = [1.0, *values[:px]], [1.0, *values[px:px + py]]
         rates = [g * r for g, r in zip(values[px + py:], rho_dot * py)]     # ∂ψ_i/∂ρ_j ρ̇_j
-        alpha = self._alpha(rho)
         pairs = [a * b for a in wx for b in wy]
         x = self.x_k
-        return self.system.solve(pairs + rates + [p * a for p in pairs for a in alpha],
+        return self.system.solve([a * p for a in wy for p in pairs] + rates, self._alpha(rho),
                                  x if type(x) is list else x.tolist(), y)
 
     def update(self, y: np.ndarray, rho, rho_dot) -> Advance:
