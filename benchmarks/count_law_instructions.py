@@ -116,10 +116,13 @@ def pieces() -> dict:
     w = law._weights_point(rho)
     wy = [1.0, *w[:2]]
     alpha = law._alpha(rho)
-    rates = [0.1] * (len(law.system.coeffs) - len(wy) * (1 + len(alpha)))
-    weights = wy + rates + [p * a for p in wy for a in alpha]
+    system = law.system
+    rates = [0.1] * (system.coeffs.shape[1] - len(wy) ** 2)
+    weights = [a * b for a in wy for b in wy] + rates
+    M12, v12 = np.eye(12) + 0.1 * rng.standard_normal((12, 12)), np.ones(12)
     M21 = np.eye(21) + 0.1 * rng.standard_normal((21, 21))
     M6, b21, v6 = M21[:6, :6].copy(), rng.standard_normal(21).tolist(), np.ones(6)
+    out12, alpha1 = np.empty(12), [1.0, *alpha]
     times = itertools.count(1)
     t_of = lambda: next(times) * law.dt   # noqa: E731
     return {
@@ -127,17 +130,24 @@ def pieces() -> dict:
         "step_floats": lambda: law.step_floats(t_of(), values),
         "advance_floats": lambda: law.advance_floats(0.0, values),
         "_solved (weights, alpha, system.solve)": lambda: law._solved(y, rho, rate),
-        "system.solve (product, gesv 21, output product)":
-            lambda: law.system.solve(weights, x, y),
-        "gesv 21 (solve_vector)": lambda: solve_vector(M21, b21),
+        "system.solve (two products, W [y; x], gesv 12, output product)":
+            lambda: system.solve(weights, alpha, x, y),
+        "gesv 21 (solve_vector, list)": lambda: solve_vector(M21, b21),
+        "gesv 12 (solve_vector, array, out=)": lambda: solve_vector(M12, v12, out=out12),
         "gesv 6 (solve_vector)": lambda: solve_vector(M6, v6),
         "weights point (psi, grad psi)": lambda: law._weights_point(rho),
         "alpha (-M0^-1 C0, quasi_lpv_block3)": lambda: law._alpha(rho),
-        "core weights (30, list comprehension)": lambda: wy + [p * a for p in wy for a in alpha],
+        "the weights (triples, rates)":
+            lambda: [a * p for a in wy for p in wy] + [g * r for g, r in zip(w[2:], rate)],
         "region.contains": lambda: law.region.contains(rho, rate),
         "torque kernel": lambda: law.plant.robot.unchecked_torque(q, qd, qd_ref, qdd_ref),
-        "numpy: np.array of the 32 weights": lambda: np.array(weights),
-        "numpy: 32 x 630 product": lambda: np.array(weights).dot(law.system.coeffs),
+        "numpy: buffer = [1, alpha, weights, y, x]": lambda: system._buf.__setitem__(
+            system._inputs, [*alpha1, *weights, *y, *x]),
+        "numpy: [1, alpha] x alpha_coeffs, out=":
+            lambda: np.dot(system._alpha1, system.alpha_coeffs, out=system._alpha_out),
+        "numpy: coeffs x weights, out=": lambda: np.dot(system.coeffs, system._omega, out=system._R),
+        "numpy: W [y; x], out=": lambda: np.dot(system._W, system._yx, out=system._w),
+        "numpy: O [x, s, v, D_K y], tolist": lambda: system._O.dot(system._out).tolist(),
         "numpy: 6 x 6 matrix times vector": lambda: M6.dot(v6),
         "numpy: tolist of 9": lambda: M6[0].tolist(),
     }

@@ -431,12 +431,13 @@ except ImportError:      # pragma: no cover - a numpy without the module: the pu
         return x if out is None else out
 
 
-def solve_vector(M: np.ndarray, b) -> np.ndarray:
+def solve_vector(M: np.ndarray, b, out: np.ndarray | None = None) -> np.ndarray:
     """x with M x = b for one square float64 M and one vector b, by the LAPACK gesv behind
     ``numpy.linalg.solve`` (the same result) without its wrapper's checks and error-state
     context, which cost several times the 6×6 solve itself.  A singular M gives NaN (and
-    numpy's RuntimeWarning) instead of LinAlgError: the callers' finiteness check refuses it."""
-    return _solve_vector(M, b)
+    numpy's RuntimeWarning) instead of LinAlgError: the callers' finiteness check refuses it.
+    Stacks (…, m, m) and (…, m) solve every pair; ``out`` receives the result."""
+    return _solve_vector(M, b) if out is None else _solve_vector(M, b, out=out)
 
 
 def fold_matrix(constant: np.ndarray, varying) -> np.ndarray:
@@ -485,7 +486,8 @@ class TustinStep:
     W = [[D_K, 0], [0, I], [Y B_x, 0]] and the output matrix
     O = [[I, hY, 0, 0], [0, -h/2 C_y, C_y, I]].  Both products, W [y; x] (= [D_K y; x; Y B_x y])
     and the solve write into arrays allocated here (numpy ``out=``) through fixed views,
-    around a buffer [y, x, s, v, D_K y, rhs]; O times its part [x, s, v, D_K y] is [x⁺; u].
+    around one buffer [1, α, ω, y, x, s, v, D_K y, rhs] whose first part is set from one
+    list; O times its part [x, s, v, D_K y] is [x⁺; u].
     Each call overwrites all it reads, so a step depends on its arguments only; one
     instance must not run two steps at once (threads).
 
@@ -509,35 +511,38 @@ class TustinStep:
     def __post_init__(self):
         n, ny, nu, nn = self.n, self.ny, self.nu, self.n * self.n
         coeffs = self.coeffs.copy()                      # rows 2n²…4n² are written per step
-        R, buf = np.zeros(coeffs.shape[0]), np.zeros(5 * n + ny + nu)
-        w = 4 * nn + (nu + 2 * n) * (ny + n)
+        na, nw = self.alpha_coeffs.shape[0], coeffs.shape[1]
+        R = np.zeros(coeffs.shape[0])
+        buf = np.zeros(na + nw + 5 * n + ny + nu)
+        w, y = 4 * nn + (nu + 2 * n) * (ny + n), na + nw        # y: where [y, x, …] starts
         views = dict(coeffs=coeffs, _alpha_out=coeffs[2 * nn:4 * nn].reshape(-1), _R=R,
                      _M=R[:4 * nn].reshape(2 * n, 2 * n), _W=R[4 * nn:w].reshape(nu + 2 * n, ny + n),
-                     _O=R[w:].reshape(n + nu, 3 * n + nu), _yx=buf[:ny + n],
-                     _sv=buf[ny + n:ny + 3 * n], _out=buf[ny:ny + 3 * n + nu],
-                     _w=buf[ny + 3 * n:], _b=buf[ny + 3 * n + nu:])
+                     _O=R[w:].reshape(n + nu, 3 * n + nu), _buf=buf, _inputs=slice(0, y + ny + n),
+                     _alpha1=buf[:na], _omega=buf[na:y], _yx=buf[y:y + ny + n],
+                     _sv=buf[y + ny + n:y + ny + 3 * n], _out=buf[y + ny:y + ny + 3 * n + nu],
+                     _w=buf[y + ny + 3 * n:], _b=buf[y + ny + 3 * n + nu:])
         for name, value in views.items():
             object.__setattr__(self, name, value)
 
     def solve(self, weights, alpha, x, y) -> tuple[list, list]:
         """(u, x⁺) as lists of floats from the weights ω, the varying entries α of A(ρ) and
         x, y (class docstring; all sequences of floats)."""
-        np.dot([1.0, *alpha], self.alpha_coeffs, out=self._alpha_out)
-        np.dot(self.coeffs, weights, out=self._R)
-        self._yx[:] = [*y, *x]
+        self._buf[self._inputs] = [1.0, *alpha, *weights, *y, *x]
+        np.dot(self._alpha1, self.alpha_coeffs, out=self._alpha_out)
+        np.dot(self.coeffs, self._omega, out=self._R)
         np.dot(self._W, self._yx, out=self._w)
         _solve_vector(self._M, self._b, out=self._sv)
         res = self._O.dot(self._out).tolist()
         return res[self.n:], res[:self.n]
 
 
-def tustin_step(terms: OFConstantTerms, Ex: np.ndarray, Ey: np.ndarray, y_varying,
-                a_constant: np.ndarray, a_entries, dt: float, parameters: int = 1) -> TustinStep:
+def tustin_step(terms: OFConstantTerms, Ex: np.ndarray, Ey: np.ndarray, rate_terms,
+                a_constant: np.ndarray, a_entries, dt: float) -> TustinStep:
     """The :class:`TustinStep` of :func:`of_constant_terms`'s controller at period ``dt``.
 
-    The weights are [w_y,i w_x,k w_y,j for (i, k, j) row-major, then the terms
-    ∂ψ_i/∂ρ_j ρ̇_j of ψ̇_i for the i of ``y_varying`` and j = 1, …, ``parameters``
-    (row-major)]; the α are the entries ``a_entries`` of A(ρ), in that order.  A term linear
+    The weights are [w_y,i w_x,k w_y,j for (i, k, j) row-major, then one term
+    ∂ψ_i/∂ρ_j ρ̇_j of Ẏ = Σ_i ψ̇_i Y_i per entry i of ``rate_terms``]; the α are the
+    entries ``a_entries`` of A(ρ), in that order.  A term linear
     in w_y sits on the weight (i, 0, 0), one linear in w_x ⊗ w_y on (0, k, j), a constant on
     (0, 0, 0) (the first folded weights are 1).
 
@@ -546,16 +551,14 @@ def tustin_step(terms: OFConstantTerms, Ex: np.ndarray, Ey: np.ndarray, y_varyin
     terms : OFConstantTerms
     Ex, Ey : ndarray
         :func:`fold_matrix` of the φ and ψ bases.
-    y_varying : sequence of int
-        The ψ_i that depend on ρ (their rates ψ̇_i are weights, in this order).
+    rate_terms : sequence of int
+        The basis index i of each rate weight (the terms of ψ̇_i that are not identically 0).
     a_constant : ndarray, shape (n, n)
         A(ρ) with its varying entries at 0 (plant coordinates).
     a_entries : sequence of (int, int)
         The entries of A(ρ) that vary.
     dt : float
         Control period h (s).
-    parameters : int, optional
-        The number m of scheduling parameters (of terms of each ψ̇_i).
     """
     xs, ys = _folded(terms.x, Ex), _folded(terms.y, Ey)
     n = a_constant.shape[0]
@@ -563,7 +566,7 @@ def tustin_step(terms: OFConstantTerms, Ex: np.ndarray, Ey: np.ndarray, y_varyin
     h, hat = float(dt), terms.hat is not None
     As0, scale = a_constant * terms.a_scale, terms.a_scale
     triples = [(i, k, j) for i in range(len(ys)) for k in range(len(xs)) for j in range(len(ys))]
-    nw = len(triples) + len(y_varying) * parameters
+    nw = len(triples) + len(rate_terms)
     top, W, O = np.zeros((nw, n, 2 * n)), np.zeros((nw, nu + 2 * n, ny + n)), \
         np.zeros((nw, n + nu, 3 * n + nu))
     row = np.zeros((1 + len(a_entries), nw, n, 2 * n))   # [Y S, K] of weight t, for [1, α]
@@ -594,10 +597,8 @@ def tustin_step(terms: OFConstantTerms, Ex: np.ndarray, Ey: np.ndarray, y_varyin
     W[0, nu:nu + n, ny:] = np.eye(n)                              # x, D_K y of x⁺, u
     O[0, :n, :n] = np.eye(n)
     O[0, n:, 3 * n:] = np.eye(nu)
-    t = len(triples)
-    for i in y_varying:                                           # Ẏ = Σ ψ̇_i Y_i in K
-        row[0, t:t + parameters, :, n:] = terms.Y[i].reshape(n, n)
-        t += parameters
+    for t, i in enumerate(rate_terms, start=len(triples)):        # Ẏ = Σ ψ̇_i Y_i in K
+        row[0, t, :, n:] = terms.Y[i].reshape(n, n)
     flat = [M.reshape(nw, -1).T for M in (top, np.zeros((nw, 2 * n * n)), W, O)]
     return TustinStep(row.transpose(0, 2, 3, 1).reshape(1 + len(a_entries), -1),
                       np.concatenate(flat), n, ny, nu)

@@ -80,6 +80,8 @@ def picker(indexes) -> Callable[[list], tuple]:
     """``pick(x)``: the entries of ``x`` at ``indexes`` as a tuple (an ``itemgetter``, which
     for one index would return the entry itself)."""
     indexes = [int(i) for i in indexes]
+    if not indexes:
+        return lambda x: ()
     if len(indexes) == 1:
         (i,) = indexes
         return lambda x: (x[i],)
@@ -488,13 +490,16 @@ class LPVOutputFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
         compiled point of what its weights need: the varying φ_i, the varying ψ_i and their
         gradients, on floats."""
         phi, psi = self.phi, PointExpressions(self.basis_y.functions, self.basis_y.names)
-        grads = [g for i in psi._index for g in self.basis_y.gradients[i]]
+        grads = [(i, j, g) for i in psi._index for j, g in enumerate(self.basis_y.gradients[i])
+                 if g.variables or float(g.evaluate({})) != 0.0]     # ∂ψ_i/∂ρ_j not ≡ 0
         self._weights_point = compile_point(
-            [e for _, e in phi.varying] + [e for _, e in psi.varying] + grads, self.basis_y.names)
+            [e for _, e in phi.varying] + [e for _, e in psi.varying] + [g for *_, g in grads],
+            self.basis_y.names)
         self._sizes = (len(phi._index), len(psi._index))
+        self._rate_of = picker([j for _, j, _ in grads])
         self._alpha = a.values
-        return tustin_step(self.terms, phi.fold(), psi.fold(), psi._index, a.constant,
-                           a.entries, self.dt, self.m)
+        return tustin_step(self.terms, phi.fold(), psi.fold(), [i for i, *_ in grads],
+                           a.constant, a.entries, self.dt)
 
     def initial_state(self) -> np.ndarray:
         """x_K = 0."""
@@ -525,12 +530,13 @@ class LPVOutputFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
         :attr:`system` (its weights: :func:`~runtime.lpv_formulas.tustin_step`)."""
         values = self._weights_point(rho)
         px, py = self._sizes
-        wx, wy = [1.0, *values[:px]], [1.0, *values[px:px + py]]
-        rates = [g * r for g, r in zip(values[px + py:], rho_dot * py)]     # ∂ψ_i/∂ρ_j ρ̇_j
-        pairs = [a * b for a in wx for b in wy]
+        wy = [1.0, *values[px:px + py]]
+        pairs = [a * b for a in [1.0, *values[:px]] for b in wy] if px else wy
         x = self.x_k
-        return self.system.solve([a * p for a in wy for p in pairs] + rates, self._alpha(rho),
-                                 x if type(x) is list else x.tolist(), y)
+        return self.system.solve(
+            [a * p for a in wy for p in pairs]                            # w_y ⊗ w_x ⊗ w_y
+            + [g * r for g, r in zip(values[px + py:], self._rate_of(rho_dot))],  # ∂ψ_i/∂ρ_j ρ̇_j
+            self._alpha(rho), x if type(x) is list else x.tolist(), y)
 
     def update(self, y: np.ndarray, rho, rho_dot) -> Advance:
         """u = C_K x_K + D_K y and x_K advanced one period (nothing is changed)."""
