@@ -218,14 +218,17 @@ class LPVStateFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
             self._rho_of, self._rate_of = picker(self.rho_index), picker(self.rate_index)
             self._rate_known = tuple(self.rate_known.tolist())
 
-    def _constant_gain_terms(self) -> dict | None:
+    def _constant_gain_terms(self, shortcut: bool = True) -> dict | None:
         """What :func:`~runtime.lpv_formulas.sf_gain` needs that does not depend on ρ, when
         B2, C1 and C2 do not (:func:`plant_split`), and φ compiled at one point; else None.
 
         ``step`` holds, for u = F(ρ) x without forming F (:meth:`_control`), the coefficients
         of X_D = T X̃ᵀ (X̃ = Σ φ_i X_i / (d dᵀ)) and of H = G_z + G_x X_D over the folded
         weights [1, φ_V] of the varying φ_i (:func:`~runtime.lpv_formulas.fold_matrix`),
-        side by side: one product with the weights gives both."""
+        side by side: one product with the weights gives both; where H is constant (and
+        ``shortcut``), X_D alone.  The product, the solve and the weights write into arrays
+        allocated here (``buf`` = [1, φ_V, x, z], ``P`` = [X_D, H]; one law must not run
+        two steps at once)."""
         split = plant_split(self.plant)
         if split is None:
             return None
@@ -240,13 +243,18 @@ class LPVStateFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
         Gz, Gx = -DtD_inv @ B2.T, -DtD_inv @ DtC
         H = Gx @ XD
         H[0] += Gz
-        constant_H = not np.any(H[1:])
+        constant_H = shortcut and not np.any(H[1:])
+        coeffs = XD.reshape(len(XD), -1)
+        if not constant_H:
+            coeffs = np.concatenate([coeffs, H.reshape(len(H), -1)], axis=1)
+        n, nv = self.X.shape[-1], len(XD)
+        buf, P = np.zeros(nv + 2 * n), np.zeros(coeffs.shape[1])
         return {"phi": compile_point(self.basis.functions, self.basis.names),
                 "X": self.X.reshape(self.X.shape[0], -1), "dd": dd, "B2": B2, "DtC": DtC,
-                "DtD_inv": DtD_inv, "point": phi._point,
-                "step": np.concatenate([XD.reshape(len(XD), -1), H.reshape(len(H), -1)], axis=1),
-                "XD": XD.reshape(len(XD), -1).copy() if constant_H else None,
-                "H": H[0].copy() if constant_H else None}
+                "DtD_inv": DtD_inv, "point": phi._point, "coeffs": coeffs, "constant_H": constant_H,
+                "buf": buf, "inputs": slice(0, nv + n), "w": buf[:nv], "x": buf[nv:nv + n],
+                "z": buf[nv + n:], "P": P, "XD": P[:n * n].reshape(n, n),
+                "H": H[0].copy() if constant_H else P[n * n:].reshape(-1, n)}
 
     def _gain(self, rho: np.ndarray) -> np.ndarray:
         """F(ρ) at a checked ρ (m,): sf_gain's arithmetic with its constant terms computed at
@@ -265,16 +273,14 @@ class LPVStateFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
         """u = F(ρ) x on floats without forming F: with X̃ = T⁻¹X(ρ)T⁻¹ and B̃2 = T⁻¹B2,
         F x = −(D12ᵀD12)⁻¹ (B̃2ᵀ X̃⁻ᵀ T⁻¹x + D12ᵀC1 x) (sf_gain's formula) = G_z z + G_x x
         with X_D z = x, X_D = T X̃ᵀ; as x = X_D z, u = H z with H = G_z + G_x X_D.  X_D and H
-        are one product of the folded weights with ``step``, then one solve with a vector.
-        When H does not depend on ρ (``H``; G_x X_D constant, e.g. D12ᵀC1 = 0 as in the
-        robot-derived plants) the product gives X_D alone (``XD``) and u = H z."""
+        are one product of the folded weights with ``coeffs``, then one solve with a vector.
+        When H does not depend on ρ (``constant_H``; G_x X_D constant, e.g. D12ᵀC1 = 0 as
+        in the robot-derived plants) the product gives X_D alone and u = H z."""
         c = self._constant
-        n = len(x)
-        if c["H"] is not None:                 # H = G_z: D12ᵀC1 = 0, or X_D constant
-            XD = np.array([1.0, *c["point"](rho)]).dot(c["XD"]).reshape(n, n)
-            return c["H"].dot(solve_vector(XD, x)).tolist()
-        B = np.array([1.0, *c["point"](rho)]).dot(c["step"]).reshape(-1, n)
-        return B[n:].dot(solve_vector(B[:n], x)).tolist()
+        c["buf"][c["inputs"]] = [1.0, *c["point"](rho), *x]
+        np.dot(c["w"], c["coeffs"], out=c["P"])
+        solve_vector(c["XD"], c["x"], out=c["z"])
+        return c["H"].dot(c["z"]).tolist()
 
     def advance_floats(self, t: float, values) -> Advance:
         """The robot-derived law on floats: x̃, ρ and the box test in floats, u by

@@ -114,9 +114,10 @@ def test_state_feedback_control_with_and_without_a_constant_H(constant_H):
     step forms X_D alone; the same law with that shortcut removed (the stacked [X_D; H]
     product) gives the same u, and both equal F(ρ) x of sf_gain to 1e-13."""
     law = runtime.load(ARTIFACTS / "ch3_lpv_sf.h5")
-    assert law._constant["H"] is not None
+    assert law._constant["constant_H"]
     if not constant_H:
-        law._constant = {**law._constant, "H": None}
+        law._constant = law._constant_gain_terms(shortcut=False)
+        assert not law._constant["constant_H"]
     rng = np.random.default_rng(5)
     for _ in range(30):
         x, rho = 0.05 * rng.standard_normal(6), rng.uniform(law.region.lower, law.region.upper)
