@@ -133,3 +133,30 @@ def test_picker_gives_tuples_for_one_index_and_several():
     x = [0.5, -1.0, 2.0, 4.0]
     assert picker(np.array([2]))(x) == (2.0,)
     assert picker([3, 0])(x) == (4.0, 0.5)
+
+
+@pytest.mark.parametrize("name", ["ch3_lpv_of", "ch3_lpv_of_hat"])
+def test_eliminated_step_with_a_varying_X_and_a_rate_in_both_parameters(name):
+    """The golden output-feedback artifacts have a constant X and ψ_i of one parameter each,
+    so their step uses neither the weights w_x,k (k > 0) of the block elimination nor a
+    ψ̇_i of two terms.  Here X(ρ) = X_0 (1 + 0.05 cos q2) + 0.03 sin q3 X_0 and Y gains
+    0.02 sin(q2) cos(q3) Y_1: no longer the certified controller, but (3.39)–(3.42) and the
+    bilinear rule still define it, and the step must equal the stacked formulas over 100
+    samples (1e-12)."""
+    from runtime.laws.lpv import LPVOutputFeedbackLaw
+    from runtime.lpv_plant import ExpressionBasis
+    base = runtime.load(ARTIFACTS / f"{name}.h5")
+    names = base.basis_x.names
+    bx = ExpressionBasis(["1.0", "0.05 * cos(q2)", "0.03 * sin(q3)"], names)
+    by = ExpressionBasis([*(str(f) for f in base.basis_y.functions), "0.02 * sin(q2) * cos(q3)"],
+                         names)
+    X = np.concatenate([base.X, base.X, base.X])
+    Y = np.concatenate([base.Y, base.Y[1:2]])
+    law = LPVOutputFeedbackLaw(base.plant, bx, by, X, Y, *base.scalings, base.gamma, base.hat,
+                               base.dt, base.region, base.torque_limit)
+    assert law.system is not None and law._sizes == (2, 3)
+    assert law.system.coeffs.shape[1] == 4 * 3 * 4 + 4      # w_y ⊗ w_x ⊗ w_y, 4 rate terms
+    ms = robot_samples(3, 100, seed=11)
+    (got, x), (want, x_want) = law_run(law, ms), stacked_run(law, ms)
+    assert np.abs(got - want).max() <= 1e-12 * np.abs(want).max()
+    assert np.abs(x - x_want).max() <= 1e-12 * np.abs(x_want).max()
