@@ -369,9 +369,9 @@ class PlantSplit:
 
     An explicit-expression plant has no ``a``: its output-feedback law keeps the bilinear
     update of the controller matrices, the arithmetic ``synth.c_lpv_of`` exports.  On
-    ``lpv_wu96`` (|A_K| ≈ 8e3, cond Y ≈ 3e5) the one-system step of
-    :class:`~runtime.lpv_formulas.TustinStep` differs from it by up to 1.7e-12 of the
-    commands, about twice what moving the stored X, Y by one ulp does (measured), which is
+    ``lpv_wu96`` (|A_K| ≈ 8e3, cond Y ≈ 3e5) a one-system step (the earlier 21 × 21 form
+    of :class:`~runtime.lpv_formulas.TustinStep`, before its block elimination) differed
+    from it by up to 1.7e-12 of the commands, about twice what moving the stored X, Y by one ulp does (measured), which is
     more than the 1e-12 the C export is held to."""
 
     constant: dict[str, np.ndarray]
@@ -427,10 +427,11 @@ class LPVOutputFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
 
     For a robot-derived plant (its only ρ-dependent block is A, with known varying entries:
     :func:`plant_split`) the whole step — the controller of (3.39)–(3.42) and its bilinear
-    update — is one linear system whose matrix is linear in weights of ρ, ρ̇
-    (:class:`runtime.lpv_formulas.TustinStep`, built here once): each sample evaluates the
-    varying basis functions, their gradients and A(ρ)'s varying entries on floats, forms
-    the weights, and makes one product and one solve; A_K, B_K, C_K are never formed.
+    update — is one 2n × 2n linear system whose blocks are linear in weights of ρ, ρ̇ and
+    in A(ρ)'s varying entries (:class:`runtime.lpv_formulas.TustinStep`, built here once):
+    each sample evaluates the varying basis functions, their gradients that are not
+    identically 0 and A(ρ)'s varying entries on floats, forms the weights, and makes two
+    coefficient products, one solve and one output product; A_K, B_K, C_K are never formed.
     :meth:`matrices` gives them, by :func:`runtime.lpv_formulas.of_controller_point` where
     only A varies (else by the stacked :func:`runtime.lpv_formulas.of_controller_at`); the
     samples of the other plants update by those matrices.
@@ -532,7 +533,7 @@ class LPVOutputFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
         return LPVController(K.AK[0], K.BK[0], K.CK[0], K.DK[0])
 
     def _solved(self, y: list, rho: list, rho_dot: list) -> tuple[list, list]:
-        """(u, x_K⁺) at a checked (ρ, ρ̇), all lists of floats, by the one system of
+        """(u, x_K⁺) at a checked (ρ, ρ̇), all lists of floats, by the system of
         :attr:`system` (its weights: :func:`~runtime.lpv_formulas.tustin_step`)."""
         values = self._weights_point(rho)
         px, py = self._sizes
