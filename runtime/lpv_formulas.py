@@ -524,6 +524,11 @@ class TustinStep:
         for name, value in views.items():
             object.__setattr__(self, name, value)
 
+    def __reduce__(self):
+        """Copies and pickles are built anew, with their own buffers and views (a pickled
+        view would come back as an unrelated array)."""
+        return TustinStep, (self.alpha_coeffs, self.coeffs, self.n, self.ny, self.nu)
+
     def solve(self, weights, alpha, x, y) -> tuple[list, list]:
         """(u, x⁺) as lists of floats from the weights ω, the varying entries α of A(ρ) and
         x, y (class docstring; all sequences of floats)."""
@@ -534,6 +539,48 @@ class TustinStep:
         _solve_vector(self._M, self._b, out=self._sv)
         res = self._O.dot(self._out).tolist()
         return res[self.n:], res[:self.n]
+
+
+@dataclass(frozen=True)
+class StateFeedbackStep:
+    """u = H z with X_D z = x, X_D (and H unless it is constant) one product of the weights
+    [1, φ_V] with ``coeffs`` (the state-feedback law's ``_control``), into arrays allocated
+    here: a buffer [1, φ_V, x, z] set from one list, the product [X_D, H], the solve into z.
+    One instance must not run two steps at once (threads).
+
+    Attributes
+    ----------
+    coeffs : ndarray, shape (1 + |V|, n² or n² + nu n)
+        X_D, then H where it varies, row-major, per weight.
+    H : ndarray or None
+        The constant H (nu, n); None when ``coeffs`` holds H.
+    n : int
+        States.
+    """
+
+    coeffs: np.ndarray
+    H: np.ndarray | None
+    n: int
+
+    def __post_init__(self):
+        n, nv = self.n, self.coeffs.shape[0]
+        buf, P = np.zeros(nv + 2 * n), np.zeros(self.coeffs.shape[1])
+        views = dict(_buf=buf, _inputs=slice(0, nv + n), _w=buf[:nv], _x=buf[nv:nv + n],
+                     _z=buf[nv + n:], _P=P, _XD=P[:n * n].reshape(n, n),
+                     _H=self.H if self.H is not None else P[n * n:].reshape(-1, n))
+        for name, value in views.items():
+            object.__setattr__(self, name, value)
+
+    def __reduce__(self):
+        """Copies and pickles are built anew, with their own buffers (see TustinStep)."""
+        return StateFeedbackStep, (self.coeffs, self.H, self.n)
+
+    def control(self, values, x) -> list:
+        """u as a list of floats from the varying basis values φ_V and x (sequences of floats)."""
+        self._buf[self._inputs] = [1.0, *values, *x]
+        np.dot(self._w, self.coeffs, out=self._P)
+        _solve_vector(self._XD, self._x, out=self._z)
+        return self._H.dot(self._z).tolist()
 
 
 def tustin_step(terms: OFConstantTerms, Ex: np.ndarray, Ey: np.ndarray, rate_terms,

@@ -53,9 +53,9 @@ from runtime.laws.game import positive_period
 from runtime.laws.limits import stored_torque_limit
 from runtime.layout import Layout
 from runtime.layouts import LAYOUTS, LPV_STACKS
-from runtime.lpv_formulas import (ControllerHat, LPVController, TustinStep, combine, fold_matrix,
-                                  of_constant_terms, of_controller_at, of_controller_point,
-                                  quasi_lpv_a, quasi_lpv_block3, sf_gain, solve_vector,
+from runtime.lpv_formulas import (ControllerHat, LPVController, StateFeedbackStep, TustinStep,
+                                  combine, fold_matrix, of_constant_terms, of_controller_at,
+                                  of_controller_point, quasi_lpv_a, quasi_lpv_block3, sf_gain,
                                   state_feedback_form, tustin_step)
 from runtime.lpv_plant import ExpressionBasis, ExpressionPlant, QuasiLPVPlant
 from runtime.robots.planar_arm import PlanarArm
@@ -225,10 +225,8 @@ class LPVStateFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
         ``step`` holds, for u = F(ρ) x without forming F (:meth:`_control`), the coefficients
         of X_D = T X̃ᵀ (X̃ = Σ φ_i X_i / (d dᵀ)) and of H = G_z + G_x X_D over the folded
         weights [1, φ_V] of the varying φ_i (:func:`~runtime.lpv_formulas.fold_matrix`),
-        side by side: one product with the weights gives both; where H is constant (and
-        ``shortcut``), X_D alone.  The product, the solve and the weights write into arrays
-        allocated here (``buf`` = [1, φ_V, x, z], ``P`` = [X_D, H]; one law must not run
-        two steps at once)."""
+        side by side (:class:`~runtime.lpv_formulas.StateFeedbackStep`): one product with the
+        weights gives both; where H is constant (and ``shortcut``), X_D alone."""
         split = plant_split(self.plant)
         if split is None:
             return None
@@ -247,14 +245,11 @@ class LPVStateFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
         coeffs = XD.reshape(len(XD), -1)
         if not constant_H:
             coeffs = np.concatenate([coeffs, H.reshape(len(H), -1)], axis=1)
-        n, nv = self.X.shape[-1], len(XD)
-        buf, P = np.zeros(nv + 2 * n), np.zeros(coeffs.shape[1])
         return {"phi": compile_point(self.basis.functions, self.basis.names),
                 "X": self.X.reshape(self.X.shape[0], -1), "dd": dd, "B2": B2, "DtC": DtC,
-                "DtD_inv": DtD_inv, "point": phi._point, "coeffs": coeffs, "constant_H": constant_H,
-                "buf": buf, "inputs": slice(0, nv + n), "w": buf[:nv], "x": buf[nv:nv + n],
-                "z": buf[nv + n:], "P": P, "XD": P[:n * n].reshape(n, n),
-                "H": H[0].copy() if constant_H else P[n * n:].reshape(-1, n)}
+                "DtD_inv": DtD_inv, "point": phi._point, "constant_H": constant_H,
+                "step": StateFeedbackStep(coeffs, H[0].copy() if constant_H else None,
+                                          self.X.shape[-1])}
 
     def _gain(self, rho: np.ndarray) -> np.ndarray:
         """F(ρ) at a checked ρ (m,): sf_gain's arithmetic with its constant terms computed at
@@ -273,14 +268,11 @@ class LPVStateFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
         """u = F(ρ) x on floats without forming F: with X̃ = T⁻¹X(ρ)T⁻¹ and B̃2 = T⁻¹B2,
         F x = −(D12ᵀD12)⁻¹ (B̃2ᵀ X̃⁻ᵀ T⁻¹x + D12ᵀC1 x) (sf_gain's formula) = G_z z + G_x x
         with X_D z = x, X_D = T X̃ᵀ; as x = X_D z, u = H z with H = G_z + G_x X_D.  X_D and H
-        are one product of the folded weights with ``coeffs``, then one solve with a vector.
+        are one product of the folded weights with the step's coefficients, then one solve.
         When H does not depend on ρ (``constant_H``; G_x X_D constant, e.g. D12ᵀC1 = 0 as
         in the robot-derived plants) the product gives X_D alone and u = H z."""
         c = self._constant
-        c["buf"][c["inputs"]] = [1.0, *c["point"](rho), *x]
-        np.dot(c["w"], c["coeffs"], out=c["P"])
-        solve_vector(c["XD"], c["x"], out=c["z"])
-        return c["H"].dot(c["z"]).tolist()
+        return c["step"].control(c["point"](rho), x)
 
     def advance_floats(self, t: float, values) -> Advance:
         """The robot-derived law on floats: x̃, ρ and the box test in floats, u by

@@ -160,3 +160,21 @@ def test_eliminated_step_with_a_varying_X_and_a_rate_in_both_parameters(name):
     (got, x), (want, x_want) = law_run(law, ms), stacked_run(law, ms)
     assert np.abs(got - want).max() <= 1e-12 * np.abs(want).max()
     assert np.abs(x - x_want).max() <= 1e-12 * np.abs(x_want).max()
+
+
+@pytest.mark.parametrize("name", ["ch3_lpv_sf", "ch3_lpv_of"])
+def test_a_copied_law_steps_on_its_own_buffers(name):
+    """The steps write into arrays allocated at load through fixed views; a deep copy (whose
+    views would otherwise come back as unrelated arrays) is rebuilt with its own, and the
+    copy and the original, stepped in turns, each give what a lone law gives."""
+    import copy
+    law = runtime.load(ARTIFACTS / f"{name}.h5")
+    ms = robot_samples(3, 20, seed=2)
+    law.reset()
+    want = [law.step(k * law.dt, m).u for k, m in enumerate(ms)]
+    law.reset()
+    twin = copy.deepcopy(law)
+    twin.reset()
+    for k, m in enumerate(ms):
+        np.testing.assert_array_equal(law.step(k * law.dt, m).u, want[k])
+        np.testing.assert_array_equal(twin.step(k * law.dt, m).u, want[k])
