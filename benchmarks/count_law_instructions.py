@@ -104,7 +104,9 @@ def pieces() -> dict:
     import numpy as np
 
     import runtime
+    import runtime.artifact
     from runtime.lpv_formulas import solve_vector
+    runtime.artifact.MAX_SECONDS = 1e6        # the read's time limit is not for valgrind's pace
     law = runtime.load(ROOT / "artifacts" / "ch3_lpv_of.h5", allow_unverified=True)
     rng = np.random.default_rng(0)
     values = tuple((0.04 * rng.standard_normal(3)).tolist() for _ in range(5))
