@@ -421,23 +421,19 @@ def of_controller_point(terms: OFConstantTerms, A, phi, psi, dpsi, rho_dot) -> L
 
 # ---------------------------------------------------------------------- one step, one solve
 
-try:                     # the gufuncs behind numpy.linalg.solve, without its Python wrapper
-    from numpy.linalg._umath_linalg import solve1 as _solve_vector
+# ``solve_vector(M, b, out=None)``: x with M x = b for a square float64 M and a vector b (or
+# stacks (…, m, m), (…, m), every pair), by the LAPACK gesv gufunc behind numpy.linalg.solve
+# (the same result) without that wrapper's checks and error-state context, which cost 3.3×
+# a 6 × 6 solve (docs/performance.md); ``out`` receives x.  A singular M gives NaN (and
+# numpy's RuntimeWarning) instead of LinAlgError: the callers' finiteness check refuses it.
+try:
+    from numpy.linalg._umath_linalg import solve1 as solve_vector
 except ImportError:      # pragma: no cover - a numpy without the module: the public wrapper
-    def _solve_vector(M, b, out=None):
+    def solve_vector(M, b, out=None):
         x = np.linalg.solve(M, np.asarray(b, float)[..., None])[..., 0]
         if out is not None:
             out[...] = x
         return x if out is None else out
-
-
-def solve_vector(M: np.ndarray, b, out: np.ndarray | None = None) -> np.ndarray:
-    """x with M x = b for one square float64 M and one vector b, by the LAPACK gesv behind
-    ``numpy.linalg.solve`` (the same result) without its wrapper's checks and error-state
-    context, which cost several times the 6×6 solve itself.  A singular M gives NaN (and
-    numpy's RuntimeWarning) instead of LinAlgError: the callers' finiteness check refuses it.
-    Stacks (…, m, m) and (…, m) solve every pair; ``out`` receives the result."""
-    return _solve_vector(M, b) if out is None else _solve_vector(M, b, out=out)
 
 
 def fold_matrix(constant: np.ndarray, varying) -> np.ndarray:
@@ -536,7 +532,7 @@ class TustinStep:
         np.dot(self._alpha1, self.alpha_coeffs, out=self._alpha_out)
         np.dot(self.coeffs, self._omega, out=self._R)
         np.dot(self._W, self._yx, out=self._w)
-        _solve_vector(self._M, self._b, out=self._sv)
+        solve_vector(self._M, self._b, out=self._sv)
         res = self._O.dot(self._out).tolist()
         return res[self.n:], res[:self.n]
 
@@ -579,7 +575,7 @@ class StateFeedbackStep:
         """u as a list of floats from the varying basis values φ_V and x (sequences of floats)."""
         self._buf[self._inputs] = [1.0, *values, *x]
         np.dot(self._w, self.coeffs, out=self._P)
-        _solve_vector(self._XD, self._x, out=self._z)
+        solve_vector(self._XD, self._x, out=self._z)
         return self._H.dot(self._z).tolist()
 
 
