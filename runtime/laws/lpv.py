@@ -53,9 +53,9 @@ from runtime.laws.game import positive_period
 from runtime.laws.limits import stored_torque_limit
 from runtime.layout import Layout
 from runtime.layouts import LAYOUTS, LPV_STACKS
-from runtime.lpv_formulas import (ControllerHat, LPVController, TustinStep, combine, fold_matrix,
-                                  of_constant_terms, of_controller_at, of_controller_point,
-                                  quasi_lpv_a, quasi_lpv_block3, sf_gain, solve_vector,
+from runtime.lpv_formulas import (ControllerHat, LPVController, StateFeedbackStep, TustinStep,
+                                  combine, fold_matrix, of_constant_terms, of_controller_at,
+                                  of_controller_point, quasi_lpv_a, quasi_lpv_block3, sf_gain,
                                   state_feedback_form, tustin_step)
 from runtime.lpv_plant import ExpressionBasis, ExpressionPlant, QuasiLPVPlant
 from runtime.robots.planar_arm import PlanarArm
@@ -80,6 +80,8 @@ def picker(indexes) -> Callable[[list], tuple]:
     """``pick(x)``: the entries of ``x`` at ``indexes`` as a tuple (an ``itemgetter``, which
     for one index would return the entry itself)."""
     indexes = [int(i) for i in indexes]
+    if not indexes:
+        return lambda x: ()
     if len(indexes) == 1:
         (i,) = indexes
         return lambda x: (x[i],)
@@ -216,14 +218,15 @@ class LPVStateFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
             self._rho_of, self._rate_of = picker(self.rho_index), picker(self.rate_index)
             self._rate_known = tuple(self.rate_known.tolist())
 
-    def _constant_gain_terms(self) -> dict | None:
+    def _constant_gain_terms(self, shortcut: bool = True) -> dict | None:
         """What :func:`~runtime.lpv_formulas.sf_gain` needs that does not depend on ρ, when
         B2, C1 and C2 do not (:func:`plant_split`), and φ compiled at one point; else None.
 
         ``step`` holds, for u = F(ρ) x without forming F (:meth:`_control`), the coefficients
         of X_D = T X̃ᵀ (X̃ = Σ φ_i X_i / (d dᵀ)) and of H = G_z + G_x X_D over the folded
         weights [1, φ_V] of the varying φ_i (:func:`~runtime.lpv_formulas.fold_matrix`),
-        side by side: one product with the weights gives both."""
+        side by side (:class:`~runtime.lpv_formulas.StateFeedbackStep`): one product with the
+        weights gives both; where H is constant (and ``shortcut``), X_D alone."""
         split = plant_split(self.plant)
         if split is None:
             return None
@@ -238,13 +241,15 @@ class LPVStateFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
         Gz, Gx = -DtD_inv @ B2.T, -DtD_inv @ DtC
         H = Gx @ XD
         H[0] += Gz
-        constant_H = not np.any(H[1:])
+        constant_H = shortcut and not np.any(H[1:])
+        coeffs = XD.reshape(len(XD), -1)
+        if not constant_H:
+            coeffs = np.concatenate([coeffs, H.reshape(len(H), -1)], axis=1)
         return {"phi": compile_point(self.basis.functions, self.basis.names),
                 "X": self.X.reshape(self.X.shape[0], -1), "dd": dd, "B2": B2, "DtC": DtC,
-                "DtD_inv": DtD_inv, "point": phi._point,
-                "step": np.concatenate([XD.reshape(len(XD), -1), H.reshape(len(H), -1)], axis=1),
-                "XD": XD.reshape(len(XD), -1).copy() if constant_H else None,
-                "H": H[0].copy() if constant_H else None}
+                "DtD_inv": DtD_inv, "point": phi._point, "constant_H": constant_H,
+                "step": StateFeedbackStep(coeffs, H[0].copy() if constant_H else None,
+                                          self.X.shape[-1])}
 
     def _gain(self, rho: np.ndarray) -> np.ndarray:
         """F(ρ) at a checked ρ (m,): sf_gain's arithmetic with its constant terms computed at
@@ -263,16 +268,11 @@ class LPVStateFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
         """u = F(ρ) x on floats without forming F: with X̃ = T⁻¹X(ρ)T⁻¹ and B̃2 = T⁻¹B2,
         F x = −(D12ᵀD12)⁻¹ (B̃2ᵀ X̃⁻ᵀ T⁻¹x + D12ᵀC1 x) (sf_gain's formula) = G_z z + G_x x
         with X_D z = x, X_D = T X̃ᵀ; as x = X_D z, u = H z with H = G_z + G_x X_D.  X_D and H
-        are one product of the folded weights with ``step``, then one solve with a vector.
-        When H does not depend on ρ (``H``; G_x X_D constant, e.g. D12ᵀC1 = 0 as in the
-        robot-derived plants) the product gives X_D alone (``XD``) and u = H z."""
+        are one product of the folded weights with the step's coefficients, then one solve.
+        When H does not depend on ρ (``constant_H``; G_x X_D constant, e.g. D12ᵀC1 = 0 as
+        in the robot-derived plants) the product gives X_D alone and u = H z."""
         c = self._constant
-        n = len(x)
-        if c["H"] is not None:                 # H = G_z: D12ᵀC1 = 0, or X_D constant
-            XD = np.array([1.0, *c["point"](rho)]).dot(c["XD"]).reshape(n, n)
-            return c["H"].dot(solve_vector(XD, x)).tolist()
-        B = np.array([1.0, *c["point"](rho)]).dot(c["step"]).reshape(-1, n)
-        return B[n:].dot(solve_vector(B[:n], x)).tolist()
+        return c["step"].control(c["point"](rho), x)
 
     def advance_floats(self, t: float, values) -> Advance:
         """The robot-derived law on floats: x̃, ρ and the box test in floats, u by
@@ -361,9 +361,9 @@ class PlantSplit:
 
     An explicit-expression plant has no ``a``: its output-feedback law keeps the bilinear
     update of the controller matrices, the arithmetic ``synth.c_lpv_of`` exports.  On
-    ``lpv_wu96`` (|A_K| ≈ 8e3, cond Y ≈ 3e5) the one-system step of
-    :class:`~runtime.lpv_formulas.TustinStep` differs from it by up to 1.7e-12 of the
-    commands, about twice what moving the stored X, Y by one ulp does (measured), which is
+    ``lpv_wu96`` (|A_K| ≈ 8e3, cond Y ≈ 3e5) a one-system step (the earlier 21 × 21 form
+    of :class:`~runtime.lpv_formulas.TustinStep`, before its block elimination) differed
+    from it by up to 1.7e-12 of the commands, about twice what moving the stored X, Y by one ulp does (measured), which is
     more than the 1e-12 the C export is held to."""
 
     constant: dict[str, np.ndarray]
@@ -419,10 +419,11 @@ class LPVOutputFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
 
     For a robot-derived plant (its only ρ-dependent block is A, with known varying entries:
     :func:`plant_split`) the whole step — the controller of (3.39)–(3.42) and its bilinear
-    update — is one linear system whose matrix is linear in weights of ρ, ρ̇
-    (:class:`runtime.lpv_formulas.TustinStep`, built here once): each sample evaluates the
-    varying basis functions, their gradients and A(ρ)'s varying entries on floats, forms
-    the weights, and makes one product and one solve; A_K, B_K, C_K are never formed.
+    update — is one 2n × 2n linear system whose blocks are linear in weights of ρ, ρ̇ and
+    in A(ρ)'s varying entries (:class:`runtime.lpv_formulas.TustinStep`, built here once):
+    each sample evaluates the varying basis functions, their gradients that are not
+    identically 0 and A(ρ)'s varying entries on floats, forms the weights, and makes two
+    coefficient products, one solve and one output product; A_K, B_K, C_K are never formed.
     :meth:`matrices` gives them, by :func:`runtime.lpv_formulas.of_controller_point` where
     only A varies (else by the stacked :func:`runtime.lpv_formulas.of_controller_at`); the
     samples of the other plants update by those matrices.
@@ -488,13 +489,16 @@ class LPVOutputFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
         compiled point of what its weights need: the varying φ_i, the varying ψ_i and their
         gradients, on floats."""
         phi, psi = self.phi, PointExpressions(self.basis_y.functions, self.basis_y.names)
-        grads = [g for i in psi._index for g in self.basis_y.gradients[i]]
+        grads = [(i, j, g) for i in psi._index for j, g in enumerate(self.basis_y.gradients[i])
+                 if g.variables or float(g.evaluate({})) != 0.0]     # ∂ψ_i/∂ρ_j not ≡ 0
         self._weights_point = compile_point(
-            [e for _, e in phi.varying] + [e for _, e in psi.varying] + grads, self.basis_y.names)
+            [e for _, e in phi.varying] + [e for _, e in psi.varying] + [g for *_, g in grads],
+            self.basis_y.names)
         self._sizes = (len(phi._index), len(psi._index))
+        self._rate_of = picker([j for _, j, _ in grads])
         self._alpha = a.values
-        return tustin_step(self.terms, phi.fold(), psi.fold(), psi._index, a.constant,
-                           a.entries, self.dt, self.m)
+        return tustin_step(self.terms, phi.fold(), psi.fold(), [i for i, *_ in grads],
+                           a.constant, a.entries, self.dt)
 
     def initial_state(self) -> np.ndarray:
         """x_K = 0."""
@@ -521,17 +525,17 @@ class LPVOutputFeedbackLaw(ExplicitPlantLaw, GuardedLaw):
         return LPVController(K.AK[0], K.BK[0], K.CK[0], K.DK[0])
 
     def _solved(self, y: list, rho: list, rho_dot: list) -> tuple[list, list]:
-        """(u, x_K⁺) at a checked (ρ, ρ̇), all lists of floats, by the one system of
+        """(u, x_K⁺) at a checked (ρ, ρ̇), all lists of floats, by the system of
         :attr:`system` (its weights: :func:`~runtime.lpv_formulas.tustin_step`)."""
         values = self._weights_point(rho)
         px, py = self._sizes
-        wx, wy = [1.0, *values[:px]], [1.0, *values[px:px + py]]
-        rates = [g * r for g, r in zip(values[px + py:], rho_dot * py)]     # ∂ψ_i/∂ρ_j ρ̇_j
-        alpha = self._alpha(rho)
-        pairs = [a * b for a in wx for b in wy]
+        wy = [1.0, *values[px:px + py]]
+        pairs = [a * b for a in [1.0, *values[:px]] for b in wy] if px else wy
         x = self.x_k
-        return self.system.solve(pairs + rates + [p * a for p in pairs for a in alpha],
-                                 x if type(x) is list else x.tolist(), y)
+        return self.system.solve(
+            [a * p for a in wy for p in pairs]                            # w_y ⊗ w_x ⊗ w_y
+            + [g * r for g, r in zip(values[px + py:], self._rate_of(rho_dot))],  # ∂ψ_i/∂ρ_j ρ̇_j
+            self._alpha(rho), x if type(x) is list else x.tolist(), y)
 
     def update(self, y: np.ndarray, rho, rho_dot) -> Advance:
         """u = C_K x_K + D_K y and x_K advanced one period (nothing is changed)."""
