@@ -26,6 +26,7 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+from h5py import h5a, h5d, h5g, h5l, h5o, h5s, h5t
 
 from runtime.errors import ArtifactError
 
@@ -206,76 +207,123 @@ def _read_file(path: Path) -> Group:
     deadline = time.monotonic() + MAX_SECONDS
     try:
         with h5py.File(path, "r") as handle:
-            children = _check_structure(handle, deadline)
-            return _read_group(handle, children, deadline)
+            root = _Object("/", h5o.open(handle.id, b"/"))
+            _check_structure(root, deadline)
+            tree = _read_group(root, {}, deadline)
+            del root        # its handles close now, not in the search of the file's close
+            return tree
     except ArtifactError:
         raise
     except (OSError, KeyError, ValueError, RuntimeError, TypeError) as exc:
         raise ArtifactError(f"not a readable HDF5 file (truncated or corrupt?): {exc}") from None
 
 
-def _check_structure(handle: h5py.File, deadline: float) -> dict[str, list[tuple[str, object]]]:
+@dataclass
+class _Stored:
+    """An attribute or a dataset as the structure walk found it: its low-level handle
+    (``h5a.AttrID`` or ``h5d.DatasetID``), numpy dtype and shape (None: an empty dataspace)."""
+
+    handle: object
+    dtype: np.dtype
+    shape: tuple | None
+
+    @classmethod
+    def of(cls, handle) -> "_Stored":
+        return cls(handle, handle.dtype, handle.shape)
+
+
+@dataclass
+class _Object:
+    """One object of the file as the structure walk found it: its path, its low-level handle
+    (``h5g.GroupID`` or ``h5d.DatasetID``), its attributes by name and, for a group, its
+    children in name order (``value`` for a dataset)."""
+
+    path: str
+    oid: object
+    attrs: list[tuple[str, _Stored]] = field(default_factory=list)
+    children: list[tuple[str, "_Object"]] | None = None
+    value: _Stored | None = None
+
+
+def _check_structure(root: _Object, deadline: float) -> None:
     """Refuse what a sound artifact never holds, reading no data: links other than hard ones,
     a second link to one object, external or virtual storage, foreign types, deep nesting,
     and more than :data:`MAX_OBJECTS` entries or :data:`MAX_BYTES` bytes in all.
 
-    Returns the children (name, opened object) of every group by the group's name, so that
-    reading the values does not open each object a second time."""
+    One pass with h5py's low-level calls: each object's header once (``h5o.get_info``:
+    address, type, attribute count), its attributes opened by index, a group's links in one
+    iteration.  Fills ``attrs``, ``children`` and ``value`` of every object, so that reading
+    the values opens and asks nothing a second time."""
     seen, objects, total = set(), 0, 0
-    children: dict[str, list[tuple[str, object]]] = {}
-    pending = [(handle, 0)]
+    pending = [(root, 0)]
     while pending:
         node, depth = pending.pop()
         _check_time(deadline)
-        address = h5py.h5o.get_info(node.id).addr
-        if address in seen:
-            raise ArtifactError(f"'{node.name}' is a second link to an object already read")
-        seen.add(address)
+        info = h5o.get_info(node.oid)
+        if info.addr in seen:
+            raise ArtifactError(f"'{node.path}' is a second link to an object already read")
+        seen.add(info.addr)
+        node.attrs = [(_name(attr.name), _Stored.of(attr))
+                      for attr in (h5a.open(node.oid, index=i) for i in range(info.num_attrs))]
         objects += len(node.attrs)
-        total += sum(_nbytes(node.attrs.get_id(name), f"attribute '{name}' of '{node.name}'")
-                     for name in node.attrs)
-        if isinstance(node, h5py.Dataset):
+        total += sum(_nbytes(stored, f"attribute '{name}' of '{node.path}'")
+                     for name, stored in node.attrs)
+        if info.type == h5o.TYPE_DATASET:
             total += _dataset_bytes(node)
         else:
             if depth > MAX_DEPTH:
-                raise ArtifactError(f"'{node.name}': groups nested too deeply")
-            opened = children[node.name] = [(name, _hard_child(node, name)) for name in node]
-            objects += len(opened)
-            pending.extend((child, depth + 1) for _, child in opened)
+                raise ArtifactError(f"'{node.path}': groups nested too deeply")
+            node.children = _hard_children(node)
+            objects += len(node.children)
+            pending.extend((child, depth + 1) for _, child in node.children)
         if objects > MAX_OBJECTS or total > MAX_BYTES:
             raise ArtifactError(f"too large: more than {MAX_OBJECTS} entries or "
                                 f"{MAX_BYTES // 2**20} MiB of values")
+
+
+def _hard_children(group: _Object) -> list[tuple[str, _Object]]:
+    """The children of ``group`` in name order, each refused unless it is a hard link to a
+    group or a dataset."""
+    links: list[tuple[bytes, int]] = []
+    group.oid.links.iterate(lambda name, link: links.append((name, link.type)), info=True)
+    children = []
+    for raw, link_type in links:
+        name = _name(raw)
+        where = f"{group.path.rstrip('/')}/{name}"
+        if link_type != h5l.TYPE_HARD:
+            kind = {h5l.TYPE_SOFT: "a soft", h5l.TYPE_EXTERNAL: "an external"}.get(link_type,
+                                                                                  "a user-defined")
+            raise ArtifactError(f"'{where}' is {kind} link (artifacts hold their content themselves)")
+        child = h5o.open(group.oid, raw)
+        if not isinstance(child, (h5g.GroupID, h5d.DatasetID)):
+            raise ArtifactError(f"'{where}' is neither a group nor a dataset")
+        children.append((name, _Object(where, child)))
     return children
 
 
-def _hard_child(group: h5py.Group, name: str):
-    """The group or dataset ``name`` of ``group`` if it is a hard link to one."""
-    where = f"{group.name.rstrip('/')}/{name}"
-    link = group.get(name, getlink=True)
-    if not isinstance(link, h5py.HardLink):
-        kind = "an external" if isinstance(link, h5py.ExternalLink) else "a soft"
-        raise ArtifactError(f"'{where}' is {kind} link (artifacts hold their content themselves)")
-    child = group[name]
-    if not isinstance(child, (h5py.Group, h5py.Dataset)):
-        raise ArtifactError(f"'{where}' is neither a group nor a dataset")
-    return child
+def _name(raw: bytes) -> str:
+    """A link or attribute name (UTF-8; one that is not raises the ValueError that
+    :func:`_read_file` reports as an unreadable file)."""
+    return raw.decode("utf-8")
 
 
-def _dataset_bytes(dataset: h5py.Dataset) -> int:
-    """The dataset's size in memory, refusing storage outside the file."""
-    if dataset.is_virtual:
-        raise ArtifactError(f"dataset '{dataset.name}' is virtual (it reads other files)")
-    if dataset.external:
-        raise ArtifactError(f"dataset '{dataset.name}' has external storage (it reads other files)")
-    return _nbytes(dataset, f"dataset '{dataset.name}'")
+def _dataset_bytes(node: _Object) -> int:
+    """The dataset's size in memory, refusing storage outside the file; sets ``node.value``."""
+    plist = node.oid.get_create_plist()
+    if plist.get_layout() == h5d.VIRTUAL:
+        raise ArtifactError(f"dataset '{node.path}' is virtual (it reads other files)")
+    if plist.get_external_count() > 0:
+        raise ArtifactError(f"dataset '{node.path}' has external storage (it reads other files)")
+    node.value = _Stored.of(node.oid)
+    return _nbytes(node.value, f"dataset '{node.path}'")
 
 
-def _nbytes(node, what: str) -> int:
-    """Elements × item size of a dataset or attribute (``AttrID``), refusing foreign types."""
-    dtype = node.dtype
+def _nbytes(stored: _Stored, what: str) -> int:
+    """Elements × item size of a dataset or attribute, refusing foreign types."""
+    dtype = stored.dtype
     if dtype.kind not in "fiub" and h5py.check_string_dtype(dtype) is None:
         raise ArtifactError(f"{what}: unsupported value type {dtype} in artifact")
-    return math.prod(node.shape or ()) * dtype.itemsize
+    return math.prod(stored.shape or ()) * dtype.itemsize
 
 
 def _check_time(deadline: float) -> None:
@@ -283,17 +331,48 @@ def _check_time(deadline: float) -> None:
         raise ArtifactError(f"reading took longer than {MAX_SECONDS:g} s")
 
 
-def _read_group(handle, children: dict[str, list[tuple[str, object]]], deadline: float) -> Group:
+def _read_group(node: _Object, types: dict, deadline: float) -> Group:
+    """The tree below ``node``: its attributes and its children's values, each read once
+    (``types``: the memory types made so far, by dtype)."""
     _check_time(deadline)
-    group = Group({name: _read_value(handle.attrs[name], f"attribute '{name}'")
-                   for name in handle.attrs})
-    for name, child in children[handle.name]:
-        if isinstance(child, h5py.Group):
-            group.items[name] = _read_group(child, children, deadline)
+    group = Group({name: _read_value(_value(stored, types, attribute=True), f"attribute '{name}'")
+                   for name, stored in node.attrs})
+    for name, child in node.children:
+        if child.children is not None:
+            group.items[name] = _read_group(child, types, deadline)
         else:
-            raw = child.asstr()[()] if h5py.check_string_dtype(child.dtype) else child[()]
-            group.items[name] = _read_value(raw, f"dataset '{child.name}'")
+            group.items[name] = _read_value(_value(child.value, types, attribute=False),
+                                            f"dataset '{child.path}'")
     return group
+
+
+def _value(stored: _Stored, types: dict, attribute: bool):
+    """A stored value as h5py reads it: ``attrs[name]`` for an attribute (variable-length
+    strings decoded as UTF-8 with surrogate escapes), ``dataset.asstr()[()]`` for a string
+    dataset (decoded strictly, in the encoding the file declares) and ``dataset[()]``
+    otherwise; a scalar as a numpy scalar (or str), an empty dataspace as ``h5py.Empty``."""
+    if stored.shape is None:
+        return h5py.Empty(stored.dtype)
+    arr = np.zeros(stored.shape, dtype=stored.dtype)
+    string = h5py.check_string_dtype(stored.dtype)
+    if arr.size:
+        key = (stored.dtype, string)
+        if key not in types:
+            types[key] = h5t.py_create(stored.dtype)
+        if attribute:
+            stored.handle.read(arr, mtype=types[key])
+        else:
+            stored.handle.read(h5s.ALL, h5s.ALL, arr, types[key])
+    if string is None:
+        return arr[()] if arr.ndim == 0 else arr
+    if attribute:
+        if string.length is not None:
+            return arr[()] if arr.ndim == 0 else arr
+        text = [b.decode("utf-8", "surrogateescape") for b in arr.flat]
+        return text[0] if arr.ndim == 0 else np.array(text, dtype=object).reshape(arr.shape)
+    if arr.ndim == 0:
+        return arr[()].decode(string.encoding)
+    return np.array([b.decode(string.encoding) for b in arr.flat], dtype=object).reshape(arr.shape)
 
 
 def _check_root(root: Group, key: bytes | None) -> None:

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+from h5py import h5a, h5d, h5g, h5p, h5s, h5t
 
 from runtime.artifact import (FORMAT, FORMAT_VERSION, HASH_ATTR, SIGNATURE_ATTR, Group, content_hash,
                               normalize, signature)
@@ -17,6 +18,8 @@ from synth import __version__
 
 #: The suffix of the temporary file an artifact is written to before its rename.
 TEMPORARY_SUFFIX = ".tmp"
+#: The dtype every string is written with.
+STRING = h5py.string_dtype("utf-8")
 
 
 def new_root(kind: str, name: str, spec_sha256: str, verified: bool) -> Group:
@@ -106,16 +109,69 @@ def _fsync_folder(folder: Path) -> None:
 
 
 def _write_group(handle, group: Group) -> None:
+    """Write ``group``'s attributes and children into the open h5py group or file ``handle``.
+
+    The file is the one h5py's high-level calls (``attrs[name] = value``, ``create_group``,
+    ``create_dataset(name, data=...)``) would write, made with its low-level calls: the
+    property lists once per file, a datatype once per dtype, each value written as it is
+    created."""
+    _write_objects(handle.id, group, _Creation())
+
+
+class _Creation:
+    """The property lists and datatypes h5py's high-level calls would make, made once."""
+
+    def __init__(self):
+        self._links = {}                # h5py's default_lcpl, its name encoding set per name
+        for charset in (h5t.CSET_ASCII, h5t.CSET_UTF8):
+            self._links[charset] = h5p.create(h5p.LINK_CREATE)
+            self._links[charset].set_create_intermediate_group(True)
+            self._links[charset].set_char_encoding(charset)
+        self.group_plist = h5p.create(h5p.GROUP_CREATE)
+        self.group_plist.set_obj_track_times(False)
+        self.dataset_plist = h5p.create(h5p.DATASET_CREATE)
+        self.dataset_plist.set_obj_track_times(False)
+        self.dataset_plist.set_attr_creation_order(0)
+        self._types: dict = {}
+
+    def group_links(self, name: str):
+        """The link creation property list h5py gives a group named ``name``."""
+        return self._links[h5t.CSET_ASCII if name.isascii() else h5t.CSET_UTF8]
+
+    def types(self, dtype: np.dtype):
+        """The file (logical) and memory datatypes of ``dtype``."""
+        key = (dtype, h5py.check_string_dtype(dtype))
+        if key not in self._types:
+            self._types[key] = (h5t.py_create(dtype, logical=True), h5t.py_create(dtype))
+        return self._types[key]
+
+
+def _write_objects(oid, group: Group, creation: _Creation) -> None:
     for name, value in group.attrs.items():
-        value = normalize(value)
-        handle.attrs[name] = list(value) if isinstance(value, tuple) else value
+        data = _data(normalize(value))
+        file_type, memory_type = creation.types(data.dtype)
+        attr = h5a.create(oid, name.encode("utf-8"), file_type, h5s.create_simple(data.shape))
+        attr.write(data, mtype=memory_type)
+        attr.close()
     for name, child in group.items.items():
         if isinstance(child, Group):
-            _write_group(handle.create_group(name), child)
+            sub = h5g.create(oid, name.encode("utf-8"), lcpl=creation.group_links(name),
+                             gcpl=creation.group_plist)
+            _write_objects(sub, child, creation)
+            sub.close()
             continue
-        value = normalize(child)
-        if isinstance(value, (str, tuple)):
-            handle.create_dataset(name, data=value if isinstance(value, str) else list(value),
-                                  dtype=h5py.string_dtype("utf-8"))
-        else:
-            handle.create_dataset(name, data=np.asarray(value))
+        data = _data(normalize(child))
+        if "/" in name.lstrip("/"):     # h5py creates the intermediate groups: leave it to it
+            h5py.Group(oid).create_dataset(name, data=data, dtype=data.dtype)
+            continue
+        dataset = h5d.create(oid, name.encode("utf-8"), creation.types(data.dtype)[0],
+                             h5s.create_simple(data.shape), dcpl=creation.dataset_plist)
+        dataset.write(h5s.ALL, h5s.ALL, data)
+        dataset.close()
+
+
+def _data(value) -> np.ndarray:
+    """A normalized value as the array h5py writes: strings as variable-length UTF-8."""
+    if isinstance(value, (str, tuple)):
+        return np.asarray(value if isinstance(value, str) else list(value), dtype=STRING)
+    return np.asarray(value)
