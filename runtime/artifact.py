@@ -26,7 +26,7 @@ from pathlib import Path
 
 import h5py
 import numpy as np
-from h5py import h5a, h5d, h5g, h5l, h5o, h5s, h5t
+from h5py import h5, h5a, h5d, h5g, h5l, h5o, h5p, h5s, h5t
 
 from runtime.errors import ArtifactError
 
@@ -100,23 +100,36 @@ def normalize(value):
     raise ArtifactError(f"unsupported value type {arr.dtype} in artifact")
 
 
+#: The dtypes of normalized arrays.
+NORMAL_DTYPES = (np.dtype(np.float64), np.dtype(np.int64), np.dtype(bool))
+
+
+def _normal(value):
+    """:func:`normalize` ``value`` for reading only: an array that is already in its normal
+    form (a C-ordered numpy array of a :data:`NORMAL_DTYPES` dtype) is returned itself,
+    not copied."""
+    if type(value) is np.ndarray and value.dtype in NORMAL_DTYPES and value.flags.c_contiguous:
+        return value
+    return normalize(value)
+
+
 def content_hash(root: Group) -> str:
     """SHA-256 over every group, attribute and dataset except the root's :data:`UNHASHED`."""
     digest = hashlib.sha256()
 
-    def feed(*parts: bytes) -> None:
+    def feed(*parts: bytes | memoryview) -> None:
         for part in parts:
-            digest.update(len(part).to_bytes(8, "little"))
+            digest.update((part.nbytes if isinstance(part, memoryview) else len(part)).to_bytes(8, "little"))
             digest.update(part)
 
     def value_bytes(value) -> tuple[bytes, ...]:
-        value = normalize(value)
+        value = _normal(value)
         if isinstance(value, str):
             return (b"str", value.encode("utf-8"))
         if isinstance(value, tuple):
             return (b"strs", str(len(value)).encode(), *(v.encode("utf-8") for v in value))
         arr = np.asarray(value)
-        return (arr.dtype.str.encode(), repr(arr.shape).encode(), arr.tobytes(order="C"))
+        return (arr.dtype.str.encode(), repr(arr.shape).encode(), arr.data)
 
     def walk(group: Group, path: str) -> None:
         feed(b"G", path.encode("utf-8"))
@@ -207,9 +220,9 @@ def _read_file(path: Path) -> Group:
     deadline = time.monotonic() + MAX_SECONDS
     try:
         with h5py.File(path, "r") as handle:
-            root = _Object("/", h5o.open(handle.id, b"/"))
-            _check_structure(root, deadline)
-            tree = _read_group(root, {}, deadline)
+            root, types = _Object("/", h5o.open(handle.id, b"/")), _Types()
+            _check_structure(root, types, deadline)
+            tree = _read_group(root, types, deadline)
             del root        # its handles close now, not in the search of the file's close
             return tree
     except ArtifactError:
@@ -228,8 +241,38 @@ class _Stored:
     shape: tuple | None
 
     @classmethod
-    def of(cls, handle) -> "_Stored":
-        return cls(handle, handle.dtype, handle.shape)
+    def of(cls, handle, types: "_Types") -> "_Stored":
+        return cls(handle, types.dtype(handle.get_type()), handle.shape)
+
+
+class _Types:
+    """The datatypes of one file: the numpy dtype of each distinct numeric file datatype,
+    converted once (most files hold three: float64, int64 and bool), and the memory datatype
+    of each dtype read."""
+
+    #: The type classes whose equality (``H5Tequal``) implies equal numpy dtypes: not the
+    #: strings, whose equality ignores the character set of variable-length ones.
+    CACHED = (h5t.TypeFloatID, h5t.TypeIntegerID, h5t.TypeEnumID)
+
+    def __init__(self):
+        self._dtypes: list[tuple[h5t.TypeID, np.dtype]] = []
+        self._memory: dict = {}
+
+    def dtype(self, file_type: h5t.TypeID) -> np.dtype:
+        if not isinstance(file_type, self.CACHED):
+            return file_type.dtype
+        for known, dtype in self._dtypes:
+            if known.equal(file_type):
+                return dtype
+        dtype = file_type.dtype
+        self._dtypes.append((file_type, dtype))
+        return dtype
+
+    def memory(self, dtype: np.dtype) -> h5t.TypeID:
+        key = (dtype, h5py.check_string_dtype(dtype))
+        if key not in self._memory:
+            self._memory[key] = h5t.py_create(dtype)
+        return self._memory[key]
 
 
 @dataclass
@@ -245,7 +288,7 @@ class _Object:
     value: _Stored | None = None
 
 
-def _check_structure(root: _Object, deadline: float) -> None:
+def _check_structure(root: _Object, types: _Types, deadline: float) -> None:
     """Refuse what a sound artifact never holds, reading no data: links other than hard ones,
     a second link to one object, external or virtual storage, foreign types, deep nesting,
     and more than :data:`MAX_OBJECTS` entries or :data:`MAX_BYTES` bytes in all.
@@ -263,13 +306,13 @@ def _check_structure(root: _Object, deadline: float) -> None:
         if info.addr in seen:
             raise ArtifactError(f"'{node.path}' is a second link to an object already read")
         seen.add(info.addr)
-        node.attrs = [(_name(attr.name), _Stored.of(attr))
-                      for attr in (h5a.open(node.oid, index=i) for i in range(info.num_attrs))]
+        plist = node.oid.get_create_plist()
+        node.attrs = _attributes(node.oid, info.num_attrs, plist, types)
         objects += len(node.attrs)
         total += sum(_nbytes(stored, f"attribute '{name}' of '{node.path}'")
                      for name, stored in node.attrs)
         if info.type == h5o.TYPE_DATASET:
-            total += _dataset_bytes(node)
+            total += _dataset_bytes(node, plist, types)
         else:
             if depth > MAX_DEPTH:
                 raise ArtifactError(f"'{node.path}': groups nested too deeply")
@@ -279,6 +322,16 @@ def _check_structure(root: _Object, deadline: float) -> None:
         if objects > MAX_OBJECTS or total > MAX_BYTES:
             raise ArtifactError(f"too large: more than {MAX_OBJECTS} entries or "
                                 f"{MAX_BYTES // 2**20} MiB of values")
+
+
+def _attributes(oid, count: int, plist, types: _Types) -> list[tuple[str, _Stored]]:
+    """The ``count`` attributes of the object ``oid`` (creation properties ``plist``), opened,
+    in the order h5py lists them: by creation order where the object tracks it, by name
+    otherwise."""
+    tracked = plist.get_attr_creation_order() & h5p.CRT_ORDER_TRACKED
+    index = h5.INDEX_CRT_ORDER if tracked else h5.INDEX_NAME
+    opened = (h5a.open(oid, index=i, index_type=index) for i in range(count))
+    return [(_name(attr.name), _Stored.of(attr, types)) for attr in opened]
 
 
 def _hard_children(group: _Object) -> list[tuple[str, _Object]]:
@@ -307,14 +360,14 @@ def _name(raw: bytes) -> str:
     return raw.decode("utf-8")
 
 
-def _dataset_bytes(node: _Object) -> int:
-    """The dataset's size in memory, refusing storage outside the file; sets ``node.value``."""
-    plist = node.oid.get_create_plist()
+def _dataset_bytes(node: _Object, plist: h5p.PropDCID, types: _Types) -> int:
+    """The dataset's size in memory, refusing storage outside the file (``plist``: its
+    creation properties); sets ``node.value``."""
     if plist.get_layout() == h5d.VIRTUAL:
         raise ArtifactError(f"dataset '{node.path}' is virtual (it reads other files)")
     if plist.get_external_count() > 0:
         raise ArtifactError(f"dataset '{node.path}' has external storage (it reads other files)")
-    node.value = _Stored.of(node.oid)
+    node.value = _Stored.of(node.oid, types)
     return _nbytes(node.value, f"dataset '{node.path}'")
 
 
@@ -331,9 +384,8 @@ def _check_time(deadline: float) -> None:
         raise ArtifactError(f"reading took longer than {MAX_SECONDS:g} s")
 
 
-def _read_group(node: _Object, types: dict, deadline: float) -> Group:
-    """The tree below ``node``: its attributes and its children's values, each read once
-    (``types``: the memory types made so far, by dtype)."""
+def _read_group(node: _Object, types: _Types, deadline: float) -> Group:
+    """The tree below ``node``: its attributes and its children's values, each read once."""
     _check_time(deadline)
     group = Group({name: _read_value(_value(stored, types, attribute=True), f"attribute '{name}'")
                    for name, stored in node.attrs})
@@ -346,7 +398,7 @@ def _read_group(node: _Object, types: dict, deadline: float) -> Group:
     return group
 
 
-def _value(stored: _Stored, types: dict, attribute: bool):
+def _value(stored: _Stored, types: _Types, attribute: bool):
     """A stored value as h5py reads it: ``attrs[name]`` for an attribute (variable-length
     strings decoded as UTF-8 with surrogate escapes), ``dataset.asstr()[()]`` for a string
     dataset (decoded strictly, in the encoding the file declares) and ``dataset[()]``
@@ -356,13 +408,10 @@ def _value(stored: _Stored, types: dict, attribute: bool):
     arr = np.zeros(stored.shape, dtype=stored.dtype)
     string = h5py.check_string_dtype(stored.dtype)
     if arr.size:
-        key = (stored.dtype, string)
-        if key not in types:
-            types[key] = h5t.py_create(stored.dtype)
         if attribute:
-            stored.handle.read(arr, mtype=types[key])
+            stored.handle.read(arr, mtype=types.memory(stored.dtype))
         else:
-            stored.handle.read(h5s.ALL, h5s.ALL, arr, types[key])
+            stored.handle.read(h5s.ALL, h5s.ALL, arr, types.memory(stored.dtype))
     if string is None:
         return arr[()] if arr.ndim == 0 else arr
     if attribute:
@@ -438,6 +487,6 @@ def _read_value(raw, what: str):
     if isinstance(raw, bytes):
         raw = raw.decode("utf-8")
     try:
-        return normalize(raw)
+        return _normal(raw)             # a value just read: no one else holds it
     except ArtifactError as exc:
         raise ArtifactError(f"{what}: {exc}") from None
