@@ -425,3 +425,172 @@ def test_show_escapes_control_characters_of_artifact_strings(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "\x1b" not in out and "\u202e" not in out and "\x07" not in out
     assert "name \\x1b[2J\\x1b]0;owned\\x07name" in out and "note: line\\nbreak" in out
+
+
+# -- the reader and the writer against h5py's high-level calls (issue 14) ------------------
+
+def high_level_write(handle, group: Group) -> None:
+    """The reference writer: h5py's high-level calls, as the writer made them before issue 14."""
+    for name, value in group.attrs.items():
+        value = reader.normalize(value)
+        handle.attrs[name] = list(value) if isinstance(value, tuple) else value
+    for name, child in group.items.items():
+        if isinstance(child, Group):
+            high_level_write(handle.create_group(name), child)
+            continue
+        value = reader.normalize(child)
+        if isinstance(value, (str, tuple)):
+            handle.create_dataset(name, data=value if isinstance(value, str) else list(value),
+                                  dtype=h5py.string_dtype("utf-8"))
+        else:
+            handle.create_dataset(name, data=np.asarray(value))
+
+
+def high_level_read(node) -> Group:
+    """The reference reader: ``attrs[name]``, ``dataset.asstr()[()]`` and ``dataset[()]``."""
+    def value(raw):
+        return reader.normalize(raw.decode("utf-8") if isinstance(raw, bytes) else raw)
+    group = Group({name: value(node.attrs[name]) for name in node.attrs})
+    for name in node:
+        child = node[name]
+        if isinstance(child, h5py.Group):
+            group.items[name] = high_level_read(child)
+        else:
+            group.items[name] = value(child.asstr()[()] if h5py.check_string_dtype(child.dtype)
+                                      else child[()])
+    return group
+
+
+def assert_same_tree(a, b, where: str = "/") -> None:
+    """Equal trees: the same names in the same order, value types, dtypes, shapes and values."""
+    assert isinstance(a, Group) == isinstance(b, Group), where
+    if isinstance(a, Group):
+        assert list(a.attrs) == list(b.attrs) and list(a.items) == list(b.items), where
+        for name in a.attrs:
+            assert_same_tree(a.attrs[name], b.attrs[name], f"{where} attr {name}")
+        for name in a.items:
+            assert_same_tree(a.items[name], b.items[name], f"{where.rstrip('/')}/{name}")
+        return
+    assert type(a) is type(b), (where, type(a), type(b))
+    if isinstance(a, (str, tuple)):
+        assert a == b, where
+    else:
+        assert a.dtype == b.dtype and a.shape == b.shape, where
+        assert np.array_equal(a, b, equal_nan=a.dtype.kind == "f"), where
+
+
+def every_value_tree() -> Group:
+    """Every value type the writer takes, non-ASCII and nested names, empty arrays."""
+    root = Group({"a_float": 0.25, "an_int": np.int32(-3), "a_bool": True, "text": "γ",
+                  "names": ["x", "ẋ"], "flags": np.array([True, False]), "ünï": np.zeros((0, 2))})
+    root.items["spec"] = "kind: x\n"
+    root.items["γ"] = Group({"ä": "ü"}, {"δ": np.arange(6.0).reshape(2, 3), "k": np.arange(3),
+                                        "mask": np.array([[True]]), "basis": ("1", "sin(q)"),
+                                        "scalar": 1.5, "flag": np.bool_(False), "none": np.zeros(0)})
+    root.items["a/b"] = Group({"x": 1}, {"c/d": 2.0})      # h5py makes the intermediate groups
+    return root
+
+
+@pytest.mark.parametrize("name", [None, "mjls_of_two_mode", "ch8_fdi"])
+def test_writer_makes_the_file_of_h5pys_high_level_calls_byte_for_byte(tmp_path, name):
+    root = every_value_tree() if name is None else golden_tree(name)
+    files = []
+    for label, write in (("now", _write_group), ("reference", high_level_write)):
+        files.append(tmp_path / f"{label}.h5")
+        with h5py.File(files[-1], "w", track_order=False, locking=False) as handle:
+            write(handle, root)
+    assert files[0].read_bytes() == files[1].read_bytes()
+
+
+def foreign_file(path: Path) -> Path:
+    """What another tool may write and the reader accepts: other widths, byte orders, ASCII and
+    fixed-length strings beside UTF-8 ones, chunked and compressed storage, tracked attribute
+    order, and attributes on datasets (not part of the tree)."""
+    with h5py.File(path, "w") as f:
+        f.attrs.update({"i32": np.int32(3), "u8": np.arange(3, dtype=np.uint8), "f32": np.float32(1.5),
+                        "fixed": np.bytes_(b"fix"), "fixed_list": np.array([b"a", b"bc"]),
+                        "utf8": ["x", "ÿ"], "bools": np.array([True, False]), "zero": np.zeros((0, 2))})
+        f.attrs["ascii"] = np.array(b"abc", dtype=h5py.string_dtype("ascii"))
+        f["f32"], f["big_endian"] = np.ones(3, dtype=np.float32), np.arange(3, dtype=">f8")
+        f["i16"], f["bool"], f["empty"] = np.int16(7), np.bool_(True), np.zeros((0,))
+        f.create_dataset("ascii", data=b"xyz", dtype=h5py.string_dtype("ascii"))
+        f.create_dataset("utf8", data=["a", "β"], dtype=h5py.string_dtype())
+        f["fixed"], f["fixed_one"] = np.array([b"ab", b"c"]), np.bytes_(b"one")
+        f.create_dataset("chunked", data=np.arange(100.0), chunks=(10,), compression="gzip")
+        f["chunked"].attrs["unit"] = "m"
+        tracked = f.create_group("tracked", track_order=True)
+        for name in ("z", "a", "m"):
+            tracked.attrs[name] = 1.0
+    return path
+
+
+@pytest.mark.parametrize("name", [None, "mjls_of_two_mode", "ch8_fdi"])
+def test_reader_gives_the_tree_of_h5pys_high_level_calls(tmp_path, name):
+    path = foreign_file(tmp_path / "foreign.h5") if name is None else ROOT / "artifacts" / f"{name}.h5"
+    with h5py.File(path, "r") as handle:
+        expected = high_level_read(handle)
+    got = reader._read_file(path)
+    assert_same_tree(got, expected)
+    if name is None:                                  # what the reference's calls give
+        assert list(got.get("tracked").attrs) == ["z", "a", "m"]
+        assert got.attrs["ascii"] == "abc" and got.items["utf8"] == ("a", "β")
+
+
+def test_reader_closes_what_it_opened(tmp_path):
+    path = rewritten(tmp_path, golden_tree("mjls_of_two_mode"))
+    read_artifact(path)
+    with h5py.File(path, "r+") as handle:             # refused while a read-only handle is open
+        handle.attrs["x"] = 1.0
+
+
+def _named_datatype(f):
+    f["t"] = np.dtype("f8")
+
+
+def _empty_attribute(f):
+    f.attrs["e"] = h5py.Empty("f8")
+
+
+def _empty_dataset(f):
+    f.create_dataset("d", data=h5py.Empty("f8"))
+
+
+def _empty_string_dataset(f):                        # the high-level read raised AttributeError
+    f.create_dataset("d", data=h5py.Empty(h5py.string_dtype()))
+
+
+def _second_link_to_a_dataset(f):
+    f["x"] = np.zeros(3)
+    f["y"] = f["x"]
+
+
+def _compound_attribute_of_a_dataset(f):
+    f["g"] = np.zeros(2)
+    f["g"].attrs["c"] = np.zeros(2, dtype=[("a", "f8"), ("b", "i4")])
+
+
+def _nested_too_deeply(f):
+    group = f
+    for depth in range(14):
+        group = group.create_group(f"l{depth}")
+
+
+def _not_ascii(f):
+    f.create_dataset("s", data=np.array([b"\xff"], dtype=h5py.string_dtype("ascii")))
+
+
+@pytest.mark.parametrize("attack, reason", [
+    (_named_datatype, "'/t' is neither a group nor a dataset"),
+    (_empty_attribute, "attribute 'e': unsupported value type object"),
+    (_empty_dataset, "dataset '/d': unsupported value type object"),
+    (_empty_string_dataset, "dataset '/d': unsupported value type object"),
+    (_second_link_to_a_dataset, "'/x' is a second link to an object already read"),
+    (_compound_attribute_of_a_dataset, "attribute 'c' of '/g': unsupported value type [('a', '<f8')"),
+    (_nested_too_deeply, "'/l0/l1/l2/l3/l4/l5/l6/l7/l8/l9/l10/l11/l12': groups nested too deeply"),
+    (_not_ascii, "not a readable HDF5 file (truncated or corrupt?): 'ascii' codec can't decode"),
+], ids=lambda v: v.__name__.lstrip("_") if callable(v) else "")
+def test_reader_refuses_foreign_objects_in_one_line(tmp_path, attack, reason):
+    path = tmp_path / "attack.h5"
+    with base_file(path) as f:
+        attack(f)
+    assert reason in refusal(path)
