@@ -8,7 +8,8 @@ and re-hash it.  Tampering is detected only by ``signature_hmac_sha256``, an HMA
 the content hash under a key the builder and the loader share (:func:`signature`).
 
 Artifacts are untrusted input.  Before any data is read, the reader walks the file's links
-and refuses soft and external links, external and virtual storage, a second link to an
+once (h5py's low-level calls, each object's header, attributes and links asked once; the
+values are then read from what the walk opened) and refuses soft and external links, external and virtual storage, a second link to an
 object already visited, and a total size (elements × item size of every dataset and
 attribute) above :data:`MAX_BYTES`; reading stops after :data:`MAX_SECONDS`.  Values are
 restricted to float64, int64 and bool arrays and UTF-8 strings; anything else is refused as

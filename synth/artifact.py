@@ -133,24 +133,31 @@ class _Creation:
         self.dataset_plist.set_obj_track_times(False)
         self.dataset_plist.set_attr_creation_order(0)
         self._types: dict = {}
+        self._spaces: dict = {}
 
     def group_links(self, name: str):
         """The link creation property list h5py gives a group named ``name``."""
         return self._links[h5t.CSET_ASCII if name.isascii() else h5t.CSET_UTF8]
 
     def types(self, dtype: np.dtype):
-        """The file (logical) and memory datatypes of ``dtype``."""
-        key = (dtype, h5py.check_string_dtype(dtype))
-        if key not in self._types:
-            self._types[key] = (h5t.py_create(dtype, logical=True), h5t.py_create(dtype))
-        return self._types[key]
+        """The file (logical) and memory datatypes of ``dtype``, one of :func:`_data`'s (whose
+        only object dtype is :data:`STRING`)."""
+        if dtype.str not in self._types:
+            self._types[dtype.str] = (h5t.py_create(dtype, logical=True), h5t.py_create(dtype))
+        return self._types[dtype.str]
+
+    def space(self, shape: tuple):
+        """The simple dataspace of ``shape`` (HDF5 copies it into each object)."""
+        if shape not in self._spaces:
+            self._spaces[shape] = h5s.create_simple(shape)
+        return self._spaces[shape]
 
 
 def _write_objects(oid, group: Group, creation: _Creation) -> None:
     for name, value in group.attrs.items():
         data = _data(normalize(value))
         file_type, memory_type = creation.types(data.dtype)
-        attr = h5a.create(oid, name.encode("utf-8"), file_type, h5s.create_simple(data.shape))
+        attr = h5a.create(oid, name.encode("utf-8"), file_type, creation.space(data.shape))
         attr.write(data, mtype=memory_type)
         attr.close()
     for name, child in group.items.items():
@@ -165,7 +172,7 @@ def _write_objects(oid, group: Group, creation: _Creation) -> None:
             h5py.Group(oid).create_dataset(name, data=data, dtype=data.dtype)
             continue
         dataset = h5d.create(oid, name.encode("utf-8"), creation.types(data.dtype)[0],
-                             h5s.create_simple(data.shape), dcpl=creation.dataset_plist)
+                             creation.space(data.shape), dcpl=creation.dataset_plist)
         dataset.write(h5s.ALL, h5s.ALL, data)
         dataset.close()
 
