@@ -14,12 +14,13 @@ and checks that both readers give equal trees (every group, attribute and datase
 dtype, shape and value, NaN equal to NaN) and that both writers give the same file: equal
 content hash, equal trees read back, and whether the two files are identical byte for byte.
 
-With ``--suite`` it also runs ``tests/unit/test_layout.py`` and
+With ``--stripped`` the files timed are the goldens as ``tests/unit/test_layout.py`` strips
+them before tampering (no simulation, a one-flag certificate).  With ``--suite`` it also runs ``tests/unit/test_layout.py`` and
 ``tests/unit/test_artifact_trust.py`` in both trees (``pytest -n 0``, ``SYNTH_TEST_TIMES``)
 and prints the CPU seconds the tests report, summed per module.
 
 Usage:  OPENBLAS_NUM_THREADS=1 python benchmarks/bench_artifact_io.py --baseline DIR
-        [--repeats 5] [--only ch8_fdi ...] [--suite]
+        [--repeats 5] [--only ch8_fdi ...] [--stripped] [--suite [--no-table]]
 """
 
 from __future__ import annotations
@@ -32,7 +33,6 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
@@ -87,12 +87,24 @@ def best_of(fn, repeats: int) -> float:
     return min(times)
 
 
-def io_table(base_reader, base_writer, goldens, repeats: int) -> None:
-    print("| artifact | objects | read baseline ms | read now ms | ratio | write baseline ms | "
+def stripped(root):
+    """``root`` without its simulation and with a one-flag certificate: the start of
+    ``tests/unit/test_layout.py``'s tampered files."""
+    items = {k: v for k, v in root.items.items() if k != "simulation"}
+    items["certificate"] = reader.Group({"passed": root.attrs["verified"]})
+    return reader.Group(dict(root.attrs), items)
+
+
+def io_table(base_reader, base_writer, goldens, repeats: int, strip: bool) -> None:
+    print("| artifact | entries | read baseline ms | read now ms | ratio | write baseline ms | "
           "write now ms | ratio | same bytes |\n|---|---|---|---|---|---|---|---|---|")
     totals = np.zeros(4)
     with tempfile.TemporaryDirectory(prefix="bench-artifact-io-") as folder:
         for path in goldens:
+            if strip:
+                source = Path(folder) / f"{path.stem}.stripped.h5"
+                writer.write_artifact(source, stripped(reader.read_artifact(path).root))
+                path = source
             now_tree = reader.read_artifact(path, allow_unverified=True).root
             same_tree(base_reader.read_artifact(path, allow_unverified=True).root, now_tree)
             out = {"baseline": Path(folder) / f"{path.stem}.base.h5", "now": Path(folder) / f"{path.stem}.now.h5"}
@@ -109,7 +121,7 @@ def io_table(base_reader, base_writer, goldens, repeats: int) -> None:
                 times.append(best_of(lambda: write(out["now"], now_tree), repeats))
             times = np.array(times) * 1e3
             totals += times
-            print(f"| {path.stem} | {count(now_tree)} | {times[0]:.1f} | {times[1]:.1f} | "
+            print(f"| {path.stem.removesuffix('.stripped')} | {count(now_tree)} | {times[0]:.1f} | {times[1]:.1f} | "
                   f"{times[0] / times[1]:.2f} | {times[2]:.1f} | {times[3]:.1f} | "
                   f"{times[2] / times[3]:.2f} | {'yes' if identical else 'no'} |")
     print(f"| all {len(goldens)} | | {totals[0]:.0f} | {totals[1]:.0f} | {totals[0] / totals[1]:.2f} | "
@@ -117,25 +129,39 @@ def io_table(base_reader, base_writer, goldens, repeats: int) -> None:
 
 
 def count(group) -> int:
-    """Groups, datasets and attributes of a tree."""
+    """Groups, datasets and attributes of a tree (the entries of the table)."""
     return len(group.attrs) + sum(1 + (count(c) if type(c).__name__ == "Group" else 0)
                                   for c in group.items.values())
 
 
 def suite_cpu(tree: Path) -> dict[str, float]:
-    """CPU seconds per test module of :data:`SUITE` run in ``tree`` (``pytest -n 0``)."""
+    """CPU seconds of each test of :data:`SUITE` run in ``tree`` (``pytest -n 0``), by node id."""
     with tempfile.NamedTemporaryFile(suffix=".tsv", delete=False) as handle:
         times = Path(handle.name)
     env = {**os.environ, "PYTHONPATH": str(tree), "SYNTH_TEST_TIMES": str(times),
            "OPENBLAS_NUM_THREADS": "1"}
     subprocess.run([sys.executable, "-m", "pytest", "-n", "0", "-q", "-p", "no:cacheprovider", *SUITE],
                    cwd=tree, env=env, check=True, stdout=subprocess.DEVNULL)
-    sums: dict[str, float] = defaultdict(float)
+    cpu = {}
     for line in times.read_text().splitlines():
-        cpu, _wall, node = line.split("\t")[:3]
-        sums[node.split("::")[0]] += float(cpu)
+        seconds, _wall, node = line.split("\t")[:3]
+        cpu[node] = float(seconds)
     times.unlink()
-    return dict(sums)
+    return cpu
+
+
+def suite_table(base: Path) -> None:
+    """The CPU of :data:`SUITE` per module in both trees, and in this tree over the baseline's
+    tests only (tests added since are the difference)."""
+    before, after = suite_cpu(base), suite_cpu(ROOT)
+    print("\n| test module | baseline CPU s (tests) | now CPU s (tests) | now, the baseline's tests |\n"
+          "|---|---|---|---|")
+    for module in SUITE:
+        old = {n: t for n, t in before.items() if n.startswith(module + "::")}
+        new = {n: t for n, t in after.items() if n.startswith(module + "::")}
+        common = sum(t for n, t in new.items() if n in old)
+        print(f"| {module} | {sum(old.values()):.1f} ({len(old)}) | {sum(new.values()):.1f} ({len(new)}) | "
+              f"{common:.1f} |")
 
 
 def main() -> None:
@@ -143,7 +169,10 @@ def main() -> None:
     parser.add_argument("--baseline", type=Path, required=True)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--only", nargs="+", default=None, help="artifact names (stems)")
+    parser.add_argument("--stripped", action="store_true",
+                        help="time the goldens as test_layout's tampering tests write them")
     parser.add_argument("--suite", action="store_true")
+    parser.add_argument("--no-table", action="store_true", help="only the suite's CPU (with --suite)")
     args = parser.parse_args()
     base = args.baseline.resolve()
     base_reader = load_by_path("baseline_runtime_artifact", base / "runtime" / "artifact.py")
@@ -152,12 +181,10 @@ def main() -> None:
     if args.only:
         goldens = [p for p in goldens if p.stem in args.only]
     print(f"load average {os.getloadavg()[0]:.1f}; CPU ms, best of {args.repeats}")
-    io_table(base_reader, base_writer, goldens, args.repeats)
+    if not args.no_table:
+        io_table(base_reader, base_writer, goldens, args.repeats, args.stripped)
     if args.suite:
-        print("\n| test module | baseline CPU s | now CPU s |\n|---|---|---|")
-        before, after = suite_cpu(base), suite_cpu(ROOT)
-        for module in SUITE:
-            print(f"| {module} | {before.get(module, 0):.1f} | {after.get(module, 0):.1f} |")
+        suite_table(base)
     print(f"load average {os.getloadavg()[0]:.1f} at the end")
 
 

@@ -154,6 +154,7 @@ class _Creation:
 
 
 def _write_objects(oid, group: Group, creation: _Creation) -> None:
+    """Write ``group`` into the low-level group ``oid``: attributes, then children in order."""
     for name, value in group.attrs.items():
         data = _data(normalize(value))
         file_type, memory_type = creation.types(data.dtype)
