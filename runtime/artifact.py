@@ -234,16 +234,16 @@ def _read_file(path: Path) -> Group:
 
 @dataclass
 class _Stored:
-    """An attribute or a dataset as the structure walk found it: its low-level handle
-    (``h5a.AttrID`` or ``h5d.DatasetID``), numpy dtype and shape (None: an empty dataspace)."""
+    """The dtype and shape (None: an empty dataspace) of an attribute or a dataset, as the
+    structure walk found them."""
 
-    handle: object
     dtype: np.dtype
     shape: tuple | None
 
     @classmethod
     def of(cls, handle, types: "_Types") -> "_Stored":
-        return cls(handle, types.dtype(handle.get_type()), handle.shape)
+        """Of the open ``h5a.AttrID`` or ``h5d.DatasetID`` ``handle``."""
+        return cls(types.dtype(handle.get_type()), handle.shape)
 
 
 class _Types:
@@ -279,12 +279,12 @@ class _Types:
 @dataclass
 class _Object:
     """One object of the file as the structure walk found it: its path, its low-level handle
-    (``h5g.GroupID`` or ``h5d.DatasetID``), its attributes by name and, for a group, its
-    children in name order (``value`` for a dataset)."""
+    (``h5g.GroupID`` or ``h5d.DatasetID``), its attributes (name, name as stored, dtype and
+    shape) and, for a group, its children in name order (``value`` for a dataset)."""
 
     path: str
     oid: object
-    attrs: list[tuple[str, _Stored]] = field(default_factory=list)
+    attrs: list[tuple[str, bytes, _Stored]] = field(default_factory=list)
     children: list[tuple[str, "_Object"]] | None = None
     value: _Stored | None = None
 
@@ -295,7 +295,7 @@ def _check_structure(root: _Object, types: _Types, deadline: float) -> None:
     and more than :data:`MAX_OBJECTS` entries or :data:`MAX_BYTES` bytes in all.
 
     One pass with h5py's low-level calls: each object's header once (``h5o.get_info``:
-    address, type, attribute count), its attributes opened by index, a group's links in one
+    address and type), its attributes' names in one iteration, a group's links in one
     iteration.  Fills ``attrs``, ``children`` and ``value`` of every object, so that reading
     the values opens and asks nothing a second time."""
     seen, objects, total = set(), 0, 0
@@ -308,10 +308,10 @@ def _check_structure(root: _Object, types: _Types, deadline: float) -> None:
             raise ArtifactError(f"'{node.path}' is a second link to an object already read")
         seen.add(info.addr)
         plist = node.oid.get_create_plist()
-        node.attrs = _attributes(node.oid, info.num_attrs, plist, types)
+        node.attrs = _attributes(node.oid, plist, types)
         objects += len(node.attrs)
         total += sum(_nbytes(stored, f"attribute '{name}' of '{node.path}'")
-                     for name, stored in node.attrs)
+                     for name, _, stored in node.attrs)
         if info.type == h5o.TYPE_DATASET:
             total += _dataset_bytes(node, plist, types)
         else:
@@ -325,14 +325,17 @@ def _check_structure(root: _Object, types: _Types, deadline: float) -> None:
                                 f"{MAX_BYTES // 2**20} MiB of values")
 
 
-def _attributes(oid, count: int, plist, types: _Types) -> list[tuple[str, _Stored]]:
-    """The ``count`` attributes of the object ``oid`` (creation properties ``plist``), opened,
-    in the order h5py lists them: by creation order where the object tracks it, by name
-    otherwise."""
+def _attributes(oid, plist, types: _Types) -> list[tuple[str, bytes, _Stored]]:
+    """The attributes of the object ``oid`` (creation properties ``plist``) in the order h5py
+    lists them: by creation order where the object tracks it, by name otherwise.
+
+    The names come from one iteration; each attribute is opened by name and closed at once:
+    HDF5 searches the attributes already open at every open (quadratic in their number, as is
+    opening by index, which sorts the densely stored ones at every call)."""
     tracked = plist.get_attr_creation_order() & h5p.CRT_ORDER_TRACKED
-    index = h5.INDEX_CRT_ORDER if tracked else h5.INDEX_NAME
-    opened = (h5a.open(oid, index=i, index_type=index) for i in range(count))
-    return [(_name(attr.name), _Stored.of(attr, types)) for attr in opened]
+    names: list[bytes] = []
+    h5a.iterate(oid, names.append, index_type=h5.INDEX_CRT_ORDER if tracked else h5.INDEX_NAME)
+    return [(_name(raw), raw, _Stored.of(h5a.open(oid, raw), types)) for raw in names]
 
 
 def _hard_children(group: _Object) -> list[tuple[str, _Object]]:
@@ -388,18 +391,19 @@ def _check_time(deadline: float) -> None:
 def _read_group(node: _Object, types: _Types, deadline: float) -> Group:
     """The tree below ``node``: its attributes and its children's values, each read once."""
     _check_time(deadline)
-    group = Group({name: _read_value(_value(stored, types, attribute=True), f"attribute '{name}'")
-                   for name, stored in node.attrs})
+    group = Group({name: _read_value(_value(h5a.open(node.oid, raw), stored, types, attribute=True),
+                                     f"attribute '{name}'")
+                   for name, raw, stored in node.attrs})
     for name, child in node.children:
         if child.children is not None:
             group.items[name] = _read_group(child, types, deadline)
         else:
-            group.items[name] = _read_value(_value(child.value, types, attribute=False),
+            group.items[name] = _read_value(_value(child.oid, child.value, types, attribute=False),
                                             f"dataset '{child.path}'")
     return group
 
 
-def _value(stored: _Stored, types: _Types, attribute: bool):
+def _value(handle, stored: _Stored, types: _Types, attribute: bool):
     """A stored value as h5py reads it: ``attrs[name]`` for an attribute (variable-length
     strings decoded as UTF-8 with surrogate escapes), ``dataset.asstr()[()]`` for a string
     dataset (decoded strictly, in the encoding the file declares) and ``dataset[()]``
@@ -410,9 +414,9 @@ def _value(stored: _Stored, types: _Types, attribute: bool):
     string = h5py.check_string_dtype(stored.dtype)
     if arr.size:
         if attribute:
-            stored.handle.read(arr, mtype=types.memory(stored.dtype))
+            handle.read(arr, mtype=types.memory(stored.dtype))
         else:
-            stored.handle.read(h5s.ALL, h5s.ALL, arr, types.memory(stored.dtype))
+            handle.read(h5s.ALL, h5s.ALL, arr, types.memory(stored.dtype))
     if string is None:
         return arr[()] if arr.ndim == 0 else arr
     if attribute:
