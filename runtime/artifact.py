@@ -260,6 +260,7 @@ class _Types:
         self._memory: dict = {}
 
     def dtype(self, file_type: h5t.TypeID) -> np.dtype:
+        """The numpy dtype of ``file_type``."""
         if not isinstance(file_type, self.CACHED):
             return file_type.dtype
         for known, dtype in self._dtypes:
@@ -270,6 +271,7 @@ class _Types:
         return dtype
 
     def memory(self, dtype: np.dtype) -> h5t.TypeID:
+        """The memory datatype h5py reads ``dtype`` with."""
         key = (dtype, h5py.check_string_dtype(dtype))
         if key not in self._memory:
             self._memory[key] = h5t.py_create(dtype)
@@ -297,7 +299,8 @@ def _check_structure(root: _Object, types: _Types, deadline: float) -> None:
     One pass with h5py's low-level calls: each object's header once (``h5o.get_info``:
     address and type), its attributes' names in one iteration, a group's links in one
     iteration.  Fills ``attrs``, ``children`` and ``value`` of every object, so that reading
-    the values opens and asks nothing a second time."""
+    the values asks no name, dtype or shape again and opens only the attributes again (see
+    :func:`_attributes`)."""
     seen, objects, total = set(), 0, 0
     pending = [(root, 0)]
     while pending:
