@@ -408,7 +408,8 @@ def _read_group(node: _Object, types: _Types, deadline: float) -> Group:
 
 def _value(handle, stored: _Stored, types: _Types, attribute: bool):
     """A stored value as h5py reads it: ``attrs[name]`` for an attribute (variable-length
-    strings decoded as UTF-8 with surrogate escapes), ``dataset.asstr()[()]`` for a string
+    strings decoded as UTF-8, strictly: h5py's surrogate escapes would only fail later, in
+    the content hash's encoding), ``dataset.asstr()[()]`` for a string
     dataset (decoded strictly, in the encoding the file declares) and ``dataset[()]``
     otherwise; a scalar as a numpy scalar (or str), an empty dataspace as ``h5py.Empty``."""
     if stored.shape is None:
@@ -425,7 +426,7 @@ def _value(handle, stored: _Stored, types: _Types, attribute: bool):
     if attribute:
         if string.length is not None:
             return arr[()] if arr.ndim == 0 else arr
-        text = [b.decode("utf-8", "surrogateescape") for b in arr.flat]
+        text = [b.decode("utf-8") for b in arr.flat]
         return text[0] if arr.ndim == 0 else np.array(text, dtype=object).reshape(arr.shape)
     if arr.ndim == 0:
         return arr[()].decode(string.encoding)

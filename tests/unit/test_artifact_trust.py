@@ -579,6 +579,10 @@ def _not_ascii(f):
     f.create_dataset("s", data=np.array([b"\xff"], dtype=h5py.string_dtype("ascii")))
 
 
+def _attribute_string_not_utf8(f):                   # the content hash raised UnicodeEncodeError
+    f.attrs["s"] = np.array(b"\xff", dtype=h5py.string_dtype("ascii"))
+
+
 def _attribute_name_not_utf8(f):                     # the high-level read's tree failed to sort
     space = h5py.h5s.create_simple(())
     h5py.h5a.create(f.id, b"\xff", h5py.h5t.py_create(np.dtype("f8")), space).write(np.array(1.0))
@@ -593,6 +597,7 @@ def _attribute_name_not_utf8(f):                     # the high-level read's tre
     (_compound_attribute_of_a_dataset, "attribute 'c' of '/g': unsupported value type [('a', '<f8')"),
     (_nested_too_deeply, "'/l0/l1/l2/l3/l4/l5/l6/l7/l8/l9/l10/l11/l12': groups nested too deeply"),
     (_not_ascii, "not a readable HDF5 file (truncated or corrupt?): 'ascii' codec can't decode"),
+    (_attribute_string_not_utf8, "not a readable HDF5 file (truncated or corrupt?): 'utf-8' codec can't decode"),
     (_attribute_name_not_utf8, "not a readable HDF5 file (truncated or corrupt?): 'utf-8' codec can't decode"),
 ], ids=lambda v: v.__name__.lstrip("_") if callable(v) else "")
 def test_reader_refuses_foreign_objects_in_one_line(tmp_path, attack, reason):
