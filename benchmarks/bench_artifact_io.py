@@ -2,8 +2,10 @@
 
 The baseline (e.g. ``git -C /work/main archive 866b92c | tar -x -C /tmp/base_reader``) is
 imported by path in the same process: its ``runtime/artifact.py`` as the baseline reader and
-its ``synth/artifact.py`` as the baseline writer (which takes the tree type, hash and
-``normalize`` of this tree's ``runtime.artifact``, unchanged by the reader's rewrite).  For
+its ``synth/artifact.py`` as the baseline writer (which takes the tree type, the content hash
+and ``normalize`` of this tree's ``runtime.artifact``: the same bytes hashed, but the hash now
+feeds the arrays without a copy, so the baseline's write figure is a little lower than the
+baseline tree's own).  For
 each golden in ``artifacts/`` it prints the CPU time (``time.process_time``, best of
 ``--repeats``, the two readers and the two writers alternating) of
 
@@ -15,9 +17,10 @@ dtype, shape and value, NaN equal to NaN) and that both writers give the same fi
 content hash, equal trees read back, and whether the two files are identical byte for byte.
 
 With ``--stripped`` the files timed are the goldens as ``tests/unit/test_layout.py`` strips
-them before tampering (no simulation, a one-flag certificate).  With ``--suite`` it also runs ``tests/unit/test_layout.py`` and
-``tests/unit/test_artifact_trust.py`` in both trees (``pytest -n 0``, ``SYNTH_TEST_TIMES``)
-and prints the CPU seconds the tests report, summed per module.
+them before tampering (no simulation, a one-flag certificate).  With ``--suite`` it also runs
+``tests/unit/test_layout.py`` and ``tests/unit/test_artifact_trust.py`` in both trees
+(``pytest -n 0``, ``SYNTH_TEST_TIMES``) and prints the CPU seconds the tests report, summed
+per module, and in this tree also over the baseline's tests only.
 
 Usage:  OPENBLAS_NUM_THREADS=1 python benchmarks/bench_artifact_io.py --baseline DIR
         [--repeats 5] [--only ch8_fdi ...] [--stripped] [--suite [--no-table]]
