@@ -4,18 +4,18 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.lines import Line2D
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402  (backend first: no display on build machines)
-import numpy as np  # noqa: E402
-from matplotlib.lines import Line2D  # noqa: E402
-
-from runtime.artifact import Artifact, Group  # noqa: E402
-from runtime.events import Event  # noqa: E402
+from runtime.artifact import Artifact, Group
+from runtime.events import Event
+from synth.plot_layout import Margins, figure, plot_line, save
 
 #: Decades shown either side of the frequency where σ̄(S) first reaches 0 dB.
 CROSSOVER_DECADES = 3.0
+#: Margins (inches) of the figures of simulated runs (``runs_figure``, ``markov_figure``): y
+#: labels on the first column only, two-line case titles, x tick labels on the bottom row only.
+RUNS_MARGINS = Margins(left=1.0, right=0.25, bottom=0.6, top=0.9, wgap=0.75, hgap=0.25)
 
 
 def plot_artifact(artifact: Artifact, out_dir: Path) -> list[Path]:
@@ -49,7 +49,7 @@ def _explicit_plots(artifact: Artifact, out_dir: Path, name: str) -> list[Path]:
     """An explicit plant's closed-loop frequency response against γ (``hinf``, ``h2``) and its
     stored simulated responses (``synth.plot_explicit``)."""
     from runtime.explicit_sim import has_explicit_simulation
-    from synth.plot_explicit import (explicit_runs_figure, frequency_figure, has_closed_loop, save,
+    from synth.plot_explicit import (explicit_runs_figure, frequency_figure, has_closed_loop,
                                      stored_explicit_runs)
 
     written = []
@@ -114,7 +114,7 @@ def sensitivity_figure(cert: Group, title: str):
     w, S = cert.items["frequency"], cert.items["S_sigma"]
     keep = crossover_window(w, S)
     wc = crossover_frequency(w, S)
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2))
+    fig, axes = figure(1, 2, (10, 4.2), Margins(0.8, 0.2, 0.62, 0.7, wgap=0.9))
     for ax, sig, inv, label, wlabel, what in (
             (axes[0], "S_sigma", "We_inv", r"$\bar\sigma(S)$", r"$|W_e^{-1}|$", "sensitivity S (2.12)"),
             (axes[1], "T_sigma", "Wdelta_inv", r"$\bar\sigma(T)$", r"$|W_\Delta^{-1}|$",
@@ -131,16 +131,11 @@ def sensitivity_figure(cert: Group, title: str):
         ax.legend(fontsize=8)
         ax.set_title(f"{title}: {what}", fontsize=10)
     fig.suptitle(f"{title}: loop shapes against the inverse weights (Fig. 2.6)", fontsize=11)
-    fig.tight_layout()
     return fig
 
 
 def _save(fig, path) -> Path:
-    try:
-        fig.savefig(path, dpi=110)
-    finally:
-        plt.close(fig)
-    return Path(path)
+    return save(fig, path)
 
 
 def stored_runs(artifact: Artifact) -> dict:
@@ -204,22 +199,23 @@ def runs_figure(results: dict, title: str):
     with_disturbance = any(np.any(r.tau_disturbance != 0) for r in results.values())
     rows = ["q", "e", "tau"] + (["d"] if with_disturbance else [])
     ncol = len(results)
-    fig, axes = plt.subplots(len(rows), ncol, figsize=(max(4.6 * ncol, 7.0), 2.5 * len(rows) + 0.8),
-                             squeeze=False, sharex="col")
+    fig, axes = figure(len(rows), ncol, (max(4.6 * ncol, 7.0), 2.5 * len(rows) + 0.8), RUNS_MARGINS,
+                       squeeze=False, sharex="col")
     ylabels = {"q": "joint position (deg)", "e": "tracking error $q^d - q$ (deg)",
                "tau": "applied torque τ (N m)", "d": "disturbance torque (N m)"}
     for col, (name, r) in enumerate(results.items()):
         ax = dict(zip(rows, axes[:, col]))
         colors = []
         for j in range(r.q.shape[1]):
-            line, = ax["q"].plot(r.t, np.rad2deg(r.q[:, j]), label=rf"$q_{j + 1}$")
+            line = plot_line(ax["q"], r.t, np.rad2deg(r.q[:, j]), label=rf"$q_{j + 1}$")
             colors.append(line.get_color())
-            ax["q"].plot(r.t, np.rad2deg(r.q_ref[:, j]), "--", color=line.get_color(), lw=0.9)
-            ax["e"].plot(r.t, np.rad2deg(r.q_ref[:, j] - r.q[:, j]), color=line.get_color(),
-                         label=rf"$q^d_{j + 1} - q_{j + 1}$")
-            ax["tau"].plot(r.t, r.tau[:, j], color=line.get_color(), label=rf"$\tau_{j + 1}$")
+            plot_line(ax["q"], r.t, np.rad2deg(r.q_ref[:, j]), "--", color=line.get_color(), lw=0.9)
+            plot_line(ax["e"], r.t, np.rad2deg(r.q_ref[:, j] - r.q[:, j]), color=line.get_color(),
+                      label=rf"$q^d_{j + 1} - q_{j + 1}$")
+            plot_line(ax["tau"], r.t, r.tau[:, j], color=line.get_color(), label=rf"$\tau_{j + 1}$")
             if "d" in ax and np.any(r.tau_disturbance != 0):
-                ax["d"].plot(r.t, r.tau_disturbance[:, j], color=line.get_color(), label=rf"$d_{j + 1}$")
+                plot_line(ax["d"], r.t, r.tau_disturbance[:, j], color=line.get_color(),
+                          label=rf"$d_{j + 1}$")
         handles, labels = ax["q"].get_legend_handles_labels()
         handles.append(Line2D([], [], color="0.2", ls="--", lw=0.9))
         labels.append(r"reference $q^d$")
@@ -251,7 +247,6 @@ def runs_figure(results: dict, title: str):
             if key not in ("q", "d") or ("d" in ax and key == "d" and np.any(r.tau_disturbance != 0)):
                 a.legend(fontsize=7, loc="best")
     fig.suptitle(f"{title}: simulated runs", fontsize=12)
-    fig.tight_layout()
     return fig
 
 
@@ -292,7 +287,8 @@ def plot_cooperative(artifact: Artifact, out_dir: Path) -> list[Path]:
 def capacity_figure(problem, solution, title: str):
     """m_o* of every sample against time, one line per case, and the DLCC per case as bars
     (Fig. 7.9); infinite capacities (no torque needed) are clipped to the top of the axis."""
-    fig, (ax_t, ax_b) = plt.subplots(1, 2, figsize=(12, 4.4), gridspec_kw={"width_ratios": [3, 2]})
+    fig, (ax_t, ax_b) = figure(1, 2, (12, 4.4), Margins(0.7, 0.2, 1.0, 0.7, wgap=0.65),
+                               gridspec_kw={"width_ratios": [3, 2]})
     finite = solution.capacity[np.isfinite(solution.capacity)]
     top = 1.1 * finite.max() if finite.size else 1.0
     for c, case in enumerate(problem.cases):
@@ -315,7 +311,6 @@ def capacity_figure(problem, solution, title: str):
     ax_b.set_title(f"DLCC per configuration, τ_max = {problem.torque_limit:g} N m", fontsize=10)
     ax_b.grid(True, axis="y", alpha=0.3)
     fig.suptitle(f"{title}: dynamic load-carrying capacity (Fig. 7.9)", fontsize=11)
-    fig.tight_layout()
     return fig
 
 
@@ -355,21 +350,21 @@ def load_figure(series: dict, problem, title: str, source: str):
     ones (dashed), and the squeeze forces f_x, f_y (N) and torque η (N m) of arm A's block
     with the set-points of the controlled components (dotted), as Figs. 7.7–7.8, 8.3–8.4,
     9.4–9.11; ``source`` (:func:`load_figure_source`) names the book's figure in the title."""
-    fig, axes = plt.subplots(3, len(series), figsize=(max(5.5 * len(series), 7.0), 8.5),
-                             squeeze=False, sharex="col")
+    fig, axes = figure(3, len(series), (max(5.5 * len(series), 7.0), 8.5),
+                       Margins(0.9, 1.1, 0.6, 0.7, wgap=1.75, hgap=0.25), squeeze=False, sharex="col")
     labels = (("$f_x$ (N)", "fx"), ("$f_y$ (N)", "fy"), (r"$\eta$ (N m)", "eta"))
     for col, (case, s) in enumerate(series.items()):
         ax_p, ax_a, ax_s = axes[:, col]
         for j, label in enumerate(("$x_o$", "$y_o$")):
-            line, = ax_p.plot(s.t, s.pose[:, j], label=label)
-            ax_p.plot(s.t, s.pose_ref[:, j], "--", color=line.get_color(), lw=0.9)
-        ax_a.plot(s.t, np.rad2deg(s.pose[:, 2]), label=r"$\phi_o$")
-        ax_a.plot(s.t, np.rad2deg(s.pose_ref[:, 2]), "--", color="0.3", lw=0.9, label="desired")
+            line = plot_line(ax_p, s.t, s.pose[:, j], label=label)
+            plot_line(ax_p, s.t, s.pose_ref[:, j], "--", color=line.get_color(), lw=0.9)
+        plot_line(ax_a, s.t, np.rad2deg(s.pose[:, 2]), label=r"$\phi_o$")
+        plot_line(ax_a, s.t, np.rad2deg(s.pose_ref[:, 2]), "--", color="0.3", lw=0.9, label="desired")
         ax_s2 = ax_s.twinx()
         for j, (label, key) in enumerate(labels):
             target = ax_s2 if key == "eta" else ax_s
             kind = "free" if problem.free[j] else "controlled"
-            line, = target.plot(s.t, s.squeeze[:, j], color=f"C{j}", label=f"{label}, {kind}")
+            line = plot_line(target, s.t, s.squeeze[:, j], color=f"C{j}", label=f"{label}, {kind}")
             if not problem.free[j]:
                 target.axhline(problem.setpoint[j], color=line.get_color(), ls=":", lw=1.0)
         ax_p.set_ylabel("load position (m)")
@@ -386,7 +381,6 @@ def load_figure(series: dict, problem, title: str, source: str):
         for a in (ax_p, ax_a, ax_s):
             a.grid(True, alpha=0.3)
     fig.suptitle(f"{title}: load pose and squeeze forces ({source})", fontsize=11)
-    fig.tight_layout()
     return fig
 
 
@@ -446,14 +440,13 @@ def markov_figure(runs: dict, title: str):
     and the applied torques, the fault (t_f), detection (t_d) and phase-change (t_r) times
     marked on every panel."""
     ncol = len(runs)
-    fig, axes = plt.subplots(3, ncol, figsize=(max(4.8 * ncol, 7.0), 8.6), squeeze=False,
-                             sharex="col")
+    fig, axes = figure(3, ncol, (max(4.8 * ncol, 7.0), 8.6), RUNS_MARGINS, squeeze=False, sharex="col")
     for col, (name, r) in enumerate(runs.items()):
         ax_q, ax_s, ax_t = axes[:, col]
         for j in range(r.q.shape[1]):
-            line, = ax_q.plot(r.t, np.rad2deg(r.q[:, j]), label=rf"$q_{j + 1}$")
-            ax_q.plot(r.t, np.rad2deg(r.q_ref[:, j]), "--", color=line.get_color(), lw=0.9)
-            ax_t.plot(r.t, r.tau[:, j], color=line.get_color(), label=rf"$\tau_{j + 1}$")
+            line = plot_line(ax_q, r.t, np.rad2deg(r.q[:, j]), label=rf"$q_{j + 1}$")
+            plot_line(ax_q, r.t, np.rad2deg(r.q_ref[:, j]), "--", color=line.get_color(), lw=0.9)
+            plot_line(ax_t, r.t, r.tau[:, j], color=line.get_color(), label=rf"$\tau_{j + 1}$")
         ax_s.step(r.t, r.realized, where="post", color="0.55", lw=2.4, label="realized")
         ax_s.step(r.t, r.detected, where="post", color="C3", lw=1.2, label="detected (law)")
         for k, (time, label) in enumerate(sorted(r.marks)):     # labels staggered downwards
@@ -470,5 +463,4 @@ def markov_figure(runs: dict, title: str):
             a.grid(True, alpha=0.3)
             a.legend(fontsize=7, loc="best")
     fig.suptitle(f"{title}: joint positions, Markov states and torques", fontsize=12)
-    fig.tight_layout()
     return fig

@@ -3,32 +3,18 @@ simulated responses (exogenous inputs, performance outputs, control, parameter t
 
 from __future__ import annotations
 
-from pathlib import Path
+import numpy as np
+import scipy.linalg as sla
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import scipy.linalg as sla  # noqa: E402
-
-from runtime.artifact import Artifact, Group  # noqa: E402
-from runtime.explicit_sim import ExplicitResult  # noqa: E402
-from runtime.layouts import LAYOUTS  # noqa: E402
-from synth.lti import StateSpace, lft  # noqa: E402
-from synth.plant import Plant  # noqa: E402
+from runtime.artifact import Artifact, Group
+from runtime.explicit_sim import ExplicitResult
+from runtime.layouts import LAYOUTS
+from synth.lti import StateSpace, lft
+from synth.plant import Plant
+from synth.plot_layout import Margins, figure, plot_line, save  # noqa: F401  (synth.explicit_runs takes save here)
 
 #: Points of the frequency grid, and decades beyond the slowest and fastest closed-loop pole.
 FREQUENCY_POINTS, FREQUENCY_MARGIN = 2000, 2.0
-
-
-def save(fig, path) -> Path:
-    """Write ``fig`` to ``path`` as PNG and close it."""
-    try:
-        fig.savefig(path, dpi=110)
-    finally:
-        plt.close(fig)
-    return Path(path)
 
 
 def has_closed_loop(artifact: Artifact) -> bool:
@@ -83,7 +69,7 @@ def frequency_figure(artifact: Artifact, title: str):
     """σ̄(T_zw) of the continuous and the sampled closed loop against the achieved γ (and the
     γ the controller was built for), ``title`` on the panel."""
     r = closed_loop_sigma(artifact)
-    fig, ax = plt.subplots(figsize=(7.5, 4.4))
+    fig, ax = figure(1, 1, (7.5, 4.4), Margins(0.8, 0.2, 0.62, 0.4))
     ax.semilogx(r["w"], 20 * np.log10(r["sigma"]), "k", label=r"$\bar\sigma(T_{zw}(j\omega))$, continuous K")
     ax.semilogx(r["w_sampled"], 20 * np.log10(r["sigma_sampled"]), color="tab:blue", ls="--",
                 label=rf"sampled loop, $K_d$ at h = {r['h']:g} s")
@@ -98,7 +84,6 @@ def frequency_figure(artifact: Artifact, title: str):
     ax.grid(True, which="minor", alpha=0.12)
     ax.legend(fontsize=8)
     ax.set_title(f"{title}: closed-loop frequency response w → z against γ", fontsize=10)
-    fig.tight_layout()
     return fig
 
 
@@ -117,15 +102,15 @@ def explicit_runs_figure(runs: dict, title: str):
     labels = {"w": "exogenous input w", "z": "performance output z", "u": "control u",
               "rho": r"scheduling parameter $\rho$"}
     ncol = len(runs)
-    fig, axes = plt.subplots(len(rows), ncol, figsize=(max(4.6 * ncol, 7.0), 2.4 * len(rows) + 0.8),
-                             squeeze=False, sharex="col")
+    fig, axes = figure(len(rows), ncol, (max(4.6 * ncol, 7.0), 2.4 * len(rows) + 0.8),
+                       Margins(1.1, 0.2, 0.6, 0.9, wgap=0.75, hgap=0.25), squeeze=False, sharex="col")
     for col, (name, r) in enumerate(runs.items()):
         for row, key in enumerate(rows):
             ax = axes[row, col]
             data = getattr(r, key)
             symbol = r"\rho" if key == "rho" else key
             for j in range(data.shape[1]):
-                ax.plot(r.t, data[:, j], lw=1.0, label=rf"${symbol}_{{{j + 1}}}$")
+                plot_line(ax, r.t, data[:, j], lw=1.0, label=rf"${symbol}_{{{j + 1}}}$")
             if not data.shape[1] or (key == "w" and not np.any(data)):
                 ax.text(0.5, 0.5, f"no {key} in this case", transform=ax.transAxes, ha="center",
                         va="center", fontsize=9, color="0.4")
@@ -137,7 +122,6 @@ def explicit_runs_figure(runs: dict, title: str):
         axes[0, col].set_title(f"{title}: {_case_title(name, r.indexes)}", fontsize=9)
         axes[-1, col].set_xlabel("t (s)")
     fig.suptitle(f"{title}: simulated responses", fontsize=12)
-    fig.tight_layout()
     return fig
 
 

@@ -73,10 +73,10 @@ def plot_fdi(artifact: Artifact, out_dir: Path, save) -> list[Path]:
 def fdi_figure(plant, groups: dict, runs: dict, title: str):
     """The figure of :func:`plot_fdi`: one column per case, rows load position, orientation,
     squeeze and residuals."""
-    import matplotlib.pyplot as plt
+    from synth.plot_layout import Margins, figure
 
-    fig, axes = plt.subplots(4, len(groups), figsize=(max(5.5 * len(groups), 7.0), 10.5),
-                             squeeze=False, sharex="col")
+    fig, axes = figure(4, len(groups), (max(5.5 * len(groups), 7.0), 10.5),
+                       Margins(0.95, 0.2, 0.6, 0.7, wgap=1.05, hgap=0.25), squeeze=False, sharex="col")
     styles = {"fault": ("k", "-", "fault"), "detection": ("C3", "--", "detected"),
               "isolation": ("C2", ":", "isolated"), "reconfiguration": ("C4", "-.", "reconfigured")}
     for col, (case, g) in enumerate(groups.items()):
@@ -119,5 +119,4 @@ def fdi_figure(plant, groups: dict, runs: dict, title: str):
             ax.legend(fontsize=6, loc="best", ncol=2)
     fig.suptitle(f"{title}: load, squeeze and residuals with the FDI times (Figs. 8.3–8.6)",
                  fontsize=11)
-    fig.tight_layout()
     return fig

@@ -73,10 +73,17 @@ def test_simulation_figure_has_the_panels_titles_and_legends(name, ncases, rows)
             assert _number_after(r"$L_2[\tilde x]$", title) == pytest.approx(l2, rel=2e-3)
             assert _number_after(r"$E[\tau]$", title) == pytest.approx(e_tau, rel=2e-3)
             assert "rad" not in axes[1, col].get_ylabel() and axes[1, 0].get_ylabel().endswith("(deg)")
-            # the error panel shows q^d − q in degrees: its lines are that, not positions
+            # the error panel shows q^d − q in degrees: its lines are that, not positions (drawn
+            # through the samples of each pixel column that reach its extent: the first and the
+            # last sample, and the extremes, are among them)
+            t = runs[case].t
             err = np.rad2deg(runs[case].q_ref - runs[case].q)
             for j, line in enumerate(axes[1, col].get_lines()[:err.shape[1]]):
-                np.testing.assert_allclose(line.get_ydata(), err[:, j])
+                k = np.searchsorted(t, line.get_xdata())
+                np.testing.assert_array_equal(line.get_xdata(), t[k])
+                np.testing.assert_allclose(line.get_ydata(), err[k, j])
+                assert (k[0], k[-1]) == (0, t.size - 1)
+                assert (line.get_ydata().min(), line.get_ydata().max()) == (err[:, j].min(), err[:, j].max())
         labels = {row: [t.get_text() for t in axes[row, 0].get_legend().get_texts()] for row in range(3)}
         assert labels[0] == ["$q_1$", "$q_2$", "$q_3$", "reference $q^d$"]
         assert labels[1] == [f"$q^d_{j} - q_{j}$" for j in (1, 2, 3)]
