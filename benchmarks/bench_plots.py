@@ -10,7 +10,7 @@ figure (docs/performance.md, "Issue 14, the figures").
 
 Usage:  git -C /work/main archive 866b92c | tar -x -C /tmp/base_plots
         OPENBLAS_NUM_THREADS=1 python benchmarks/bench_plots.py --baseline /tmp/base_plots
-        [--rounds 2] [--check] [--suite] [names of goldens]
+        [--rounds 2] [--check] [--suite [--suite-rounds 2]] [names of goldens]
 """
 
 from __future__ import annotations
@@ -119,16 +119,17 @@ def plot_once(modules: dict, artifact, out: Path, check: bool) -> tuple[float, l
 
 
 def bench_goldens(base: dict, now: dict, names: list, rounds: int, check: bool) -> None:
-    """The per-artifact table (CPU s, best of ``rounds``, the trees alternated)."""
+    """The per-artifact table (CPU s, best of ``rounds``; which tree goes first alternates
+    between rounds and between artifacts)."""
     print("| artifact | PNGs | baseline CPU s | now CPU s | ratio | pixel sizes equal |")
     print("|---|---|---|---|---|---|")
     totals, problems = np.zeros(2), []
     with tempfile.TemporaryDirectory() as tmp:
-        for name in names:
+        for i, name in enumerate(names):
             artifact = runtime.read_artifact(HERE / "artifacts" / f"{name}.h5", allow_unverified=True)
             timings = {"base": Timing(), "now": Timing()}
             for r in range(rounds):
-                order = ("base", "now") if r % 2 == 0 else ("now", "base")
+                order = ("base", "now") if (r + i) % 2 == 0 else ("now", "base")
                 for tree in order:
                     out = Path(tmp) / tree / name / str(r)
                     cpu, files, clipped = plot_once(base if tree == "base" else now, artifact, out,
@@ -166,6 +167,7 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=2)
     parser.add_argument("--check", action="store_true", help="look for clipped texts")
     parser.add_argument("--suite", action="store_true", help="also time the plot test modules")
+    parser.add_argument("--suite-rounds", type=int, default=2, help="runs of each tree's tests")
     parser.add_argument("--no-goldens", action="store_true", help="only the test modules")
     args = parser.parse_args()
     names = args.names or sorted(p.stem for p in (HERE / "artifacts").glob("*.h5"))
@@ -178,10 +180,11 @@ def main() -> None:
         bench_goldens(base, now, names, args.rounds, args.check)
     if args.suite or args.no_goldens:
         print("\n| tree | CPU s | pytest |\n|---|---|---|")
-        for label, root in (("baseline", args.baseline), ("now", HERE), ("baseline", args.baseline),
-                            ("now", HERE)):
-            cpu, last = suite_cpu(root)
-            print(f"| {label} | {cpu:.1f} | {last} |", flush=True)
+        trees = (("baseline", args.baseline), ("now", HERE))
+        for r in range(args.suite_rounds):
+            for label, root in trees if r % 2 == 0 else trees[::-1]:
+                cpu, last = suite_cpu(root)
+                print(f"| {label} | {cpu:.1f} | {last} |", flush=True)
 
 
 if __name__ == "__main__":
