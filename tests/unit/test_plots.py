@@ -38,6 +38,30 @@ def test_every_golden_artifact_plots_into_non_trivial_pngs(path, tmp_path):
         assert png.parent == out and png.name.startswith(path.stem)
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert png.stat().st_size > 30_000
+        _assert_one_inked_column_per_case(png, png.name[len(path.stem) + 1:-4], artifact)
+
+
+#: Inches per case column of the figures drawn per case, and the least width (synth.plot*).
+_COLUMN_INCHES = {"simulation": 4.6, "markov": 4.8, "load": 5.5, "fdi": 5.5}
+
+
+def _assert_one_inked_column_per_case(png, figure, artifact):
+    """The PNG is a 110 dpi image that is not blank; a figure drawn per case is as wide as
+    its number of stored cases asks (those with the figure's data), and each case's column
+    of the image has ink (non-white pixels) in it."""
+    import matplotlib.image as mpimg
+
+    image = mpimg.imread(png)[..., :3]
+    ink = np.any(image < 0.9, axis=-1)
+    assert ink.mean() > 0.02, f"{png.name}: {ink.mean():.3%} of the pixels drawn"
+    if figure not in _COLUMN_INCHES:
+        return
+    data = {"simulation": ("t", "z"), "markov": ("markov_state",), "load": ("t",), "fdi": ("fdi_fault",)}
+    cases = [g for g in artifact.root.get("simulation").items.values()
+             if hasattr(g, "items") and any(k in g.items for k in data[figure])]
+    assert image.shape[1] == round(max(_COLUMN_INCHES[figure] * len(cases), 7.0) * 110)
+    for strip in np.array_split(ink, len(cases), axis=1):
+        assert strip.mean() > 0.02
 
 
 def _independent_indexes(group):
