@@ -149,15 +149,15 @@ def bench_goldens(base: dict, now: dict, names: list, rounds: int, check: bool) 
 
 
 def suite_cpu(root: Path) -> tuple[float, str]:
-    """CPU s (user + system of the child) of the plot test modules run by pytest in ``root``,
-    and pytest's last line."""
+    """CPU s (user + system of the child) of the plot test modules run by pytest in ``root``
+    (``-n 0``; the project's ``-q`` leaves pytest's summary line), and that line."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     env = dict(os.environ, PYTHONPATH=str(root), OPENBLAS_NUM_THREADS="1")
-    done = subprocess.run([sys.executable, "-m", "pytest", "-n", "0", "-q", "-p", "no:cacheprovider",
+    done = subprocess.run([sys.executable, "-m", "pytest", "-n", "0", "-p", "no:cacheprovider",
                            *TEST_MODULES], cwd=root, env=env, capture_output=True, text=True)
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    return cpu, done.stdout.strip().splitlines()[-1]
+    return cpu, done.stdout.strip().splitlines()[-1].strip("= ")
 
 
 def main() -> None:
