@@ -135,6 +135,7 @@ def sensitivity_figure(cert: Group, title: str):
 
 
 def _save(fig, path) -> Path:
+    """``plot_layout.save``: the writer ``plot_artifact`` hands the Chapter 8 figures."""
     return save(fig, path)
 
 

@@ -55,7 +55,7 @@ def has_fdi_runs(artifact: Artifact) -> bool:
 
 def plot_fdi(artifact: Artifact, out_dir: Path, save) -> list[Path]:
     """``<name>_fdi.png`` (module docstring) when the artifact has FDI runs; ``save(fig, path)``
-    writes and closes a figure."""
+    writes a figure."""
     if not has_fdi_runs(artifact):
         return []
     from runtime.stored import robot_from_group
