@@ -38,6 +38,30 @@ def test_every_golden_artifact_plots_into_non_trivial_pngs(path, tmp_path):
         assert png.parent == out and png.name.startswith(path.stem)
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert png.stat().st_size > 30_000
+        _assert_one_inked_column_per_case(png, png.name[len(path.stem) + 1:-4], artifact)
+
+
+#: Inches per case column of the figures drawn per case, and the least width (synth.plot*).
+_COLUMN_INCHES = {"simulation": 4.6, "markov": 4.8, "load": 5.5, "fdi": 5.5}
+
+
+def _assert_one_inked_column_per_case(png, figure, artifact):
+    """The PNG is a 110 dpi image that is not blank; a figure drawn per case is as wide as
+    its number of stored cases asks (those with the figure's data), and each case's column
+    of the image has ink (non-white pixels) in it."""
+    import matplotlib.image as mpimg
+
+    image = mpimg.imread(png)[..., :3]
+    ink = np.any(image < 0.9, axis=-1)
+    assert ink.mean() > 0.02, f"{png.name}: {ink.mean():.3%} of the pixels drawn"
+    if figure not in _COLUMN_INCHES:
+        return
+    data = {"simulation": ("t", "z"), "markov": ("markov_state",), "load": ("t",), "fdi": ("fdi_fault",)}
+    cases = [g for g in artifact.root.get("simulation").items.values()
+             if hasattr(g, "items") and any(k in g.items for k in data[figure])]
+    assert image.shape[1] == round(max(_COLUMN_INCHES[figure] * len(cases), 7.0) * 110)
+    for strip in np.array_split(ink, len(cases), axis=1):
+        assert strip.mean() > 0.02
 
 
 def _independent_indexes(group):
@@ -73,10 +97,17 @@ def test_simulation_figure_has_the_panels_titles_and_legends(name, ncases, rows)
             assert _number_after(r"$L_2[\tilde x]$", title) == pytest.approx(l2, rel=2e-3)
             assert _number_after(r"$E[\tau]$", title) == pytest.approx(e_tau, rel=2e-3)
             assert "rad" not in axes[1, col].get_ylabel() and axes[1, 0].get_ylabel().endswith("(deg)")
-            # the error panel shows q^d − q in degrees: its lines are that, not positions
+            # the error panel shows q^d − q in degrees: its lines are that, not positions (drawn
+            # through the samples of each pixel column that reach its extent: the first and the
+            # last sample, and the extremes, are among them)
+            t = runs[case].t
             err = np.rad2deg(runs[case].q_ref - runs[case].q)
             for j, line in enumerate(axes[1, col].get_lines()[:err.shape[1]]):
-                np.testing.assert_allclose(line.get_ydata(), err[:, j])
+                k = np.searchsorted(t, line.get_xdata())
+                np.testing.assert_array_equal(line.get_xdata(), t[k])
+                np.testing.assert_allclose(line.get_ydata(), err[k, j])
+                assert (k[0], k[-1]) == (0, t.size - 1)
+                assert (line.get_ydata().min(), line.get_ydata().max()) == (err[:, j].min(), err[:, j].max())
         labels = {row: [t.get_text() for t in axes[row, 0].get_legend().get_texts()] for row in range(3)}
         assert labels[0] == ["$q_1$", "$q_2$", "$q_3$", "reference $q^d$"]
         assert labels[1] == [f"$q^d_{j} - q_{j}$" for j in (1, 2, 3)]
