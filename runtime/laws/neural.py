@@ -255,6 +255,33 @@ class NeuralHinfLaw(GuardedLaw):
         if self._written:
             self._written_block = np.ascontiguousarray(block[:signals + size])
             self._rate_scale = self.dt * scale
+        self._book = self._written and self._setup_book(block[:signals, :2 * n])
+
+    def _setup_book(self, rows: np.ndarray) -> bool:
+        """The constants of :meth:`_advance_book`, when the 15 joint signals of the block
+        product (rows of ``rows``, over [q̃; q̃̇]) read joint i's errors only, as they do for a
+        diagonal Λ, T11, T12 and R (then q̇_r − q̇^d = −λ_i q̃_i, q̈_r − q̈^d = −λ_i q̃̇_i and the
+        other three α q̃_i + β q̃̇_i), and every neuron of every network has the same input
+        weights and the networks the same biases (the book's, :func:`book_hidden_layers`):
+        then ζ_1 = ζ_2 = ζ_3 = tanh(ψ + m) with ψ = w x_e one scalar (Eq. 4.11).  Returns
+        whether both hold."""
+        layers, n = self.layers, 3
+        allowed = np.zeros_like(rows, dtype=bool)
+        for group in range(5):
+            for i in range(n):
+                allowed[group * n + i, [i] if group == 0 else [n + i] if group == 1 else
+                        [i, n + i]] = True
+        stacked, biases = layers._stacked, layers.biases
+        if np.any(rows[~allowed]) or not (np.all(stacked == stacked[0])
+                                           and np.all(biases == biases[0])):
+            return False
+        gains = [rows[i, i] for i in range(n)] + [rows[n + i, n + i] for i in range(n)]
+        for row in range(2 * n, 5 * n):
+            gains += [rows[row, row % n], rows[row, n + row % n]]
+        self._book_gains = tuple(map(float, gains))
+        self._book_input = tuple(stacked[0].tolist())
+        self._book_biases = tuple(biases[0].tolist())
+        return True
 
     @property
     def theta(self) -> np.ndarray:
@@ -337,20 +364,50 @@ class NeuralHinfLaw(GuardedLaw):
                 b3 + d3 + f3 - bound * (k31 * g1 + k32 * g2 + k33 * g3)]
 
     def _advance21(self, values, weights: list) -> tuple[list, list]:
-        """τ of Eq. (4.10) and Θ advanced by one Euler step, projected (4.7) and kept in the
-        ball, for 3 networks of 7 neurons and Z = z I, the 21 weights written out on floats.
-        The block product gives the joint signals (as :meth:`_terms`) and the 21 hidden
-        pre-activations; with g_k = −dt (T12 s)_k / z the increment is dt Φ_j = g_k ζ_j for
-        weight j of network k, so Θᵀ(dt Φ) = Σ_k g_k (ΞΘ)_k, and the bent step is
-        Θ b + dt Φ with b = 1 − dt (ΘᵀΘ − M_θ)(ΘᵀΦ)/(δ ΘᵀΘ) at the boundary, 1 elsewhere."""
+        """τ of Eq. (4.10) and Θ stepped (:meth:`_stepped21`) for 3 networks of 7 neurons and
+        Z = z I: one block product gives the joint signals (as :meth:`_terms`) and the 21
+        hidden pre-activations W x_e + m of Eq. (4.8)."""
         (q1, q2, q3), (w1, w2, w3), (r1, r2, r3), (v1, v2, v3), (a1, a2, a3) = values
         e1, e2, e3, e4, e5, e6 = q1 - r1, q2 - r2, q3 - r3, w1 - v1, w2 - v2, w3 - v3
         out = self._written_block.dot(np.array((e1, e2, e3, e4, e5, e6, a1, a2, a3, v1, v2,
                                                 v3, r1, r2, r3, w1, w2, w3, q1, q2, q3,
                                                 1.0))).tolist()
-        l1, l2, l3, m1, m2, m3, f1, f2, f3, s1, s2, s3, u1, u2, u3 = out[:15]
+        return self._stepped21(values, weights, out, list(map(tanh, out[15:])),       # (4.8)
+                               e1 * e1 + e2 * e2 + e3 * e3 + e4 * e4 + e5 * e5 + e6 * e6)
+
+    def _advance_book(self, values, weights: list) -> tuple[list, list]:
+        """:meth:`_advance21` with the constants of :meth:`_setup_book` (joint signals that
+        read joint i's errors only, one hidden layer shared by the three networks), all on
+        floats: the signals α q̃_i + β q̃̇_i, ψ = w x_e (Eq. 4.11) and the 7 features
+        tanh(ψ + m_i), the same for every network."""
+        (q1, q2, q3), (w1, w2, w3), (r1, r2, r3), (v1, v2, v3), (a1, a2, a3) = values
+        e1, e2, e3, e4, e5, e6 = q1 - r1, q2 - r2, q3 - r3, w1 - v1, w2 - v2, w3 - v3
+        (k1, k2, k3, h1, h2, h3, f1, g1, f2, g2, f3, g3, s1, t1, s2, t2, s3, t3, u1, p1, u2, p2,
+         u3, p3) = self._book_gains
+        (c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11, c12, c13, c14) = self._book_input
+        psi = (c0 * a1 + c1 * a2 + c2 * a3 + c3 * v1 + c4 * v2 + c5 * v3 + c6 * r1 + c7 * r2
+               + c8 * r3 + c9 * w1 + c10 * w2 + c11 * w3 + c12 * q1 + c13 * q2 + c14 * q3)
+        m0, m1, m2, m3, m4, m5, m6 = self._book_biases
+        return self._stepped21(
+            values, weights,
+            (k1 * e1, k2 * e2, k3 * e3, h1 * e4, h2 * e5, h3 * e6, f1 * e1 + g1 * e4,
+             f2 * e2 + g2 * e5, f3 * e3 + g3 * e6, s1 * e1 + t1 * e4, s2 * e2 + t2 * e5,
+             s3 * e3 + t3 * e6, u1 * e1 + p1 * e4, u2 * e2 + p2 * e5, u3 * e3 + p3 * e6),
+            [tanh(psi + m0), tanh(psi + m1), tanh(psi + m2), tanh(psi + m3), tanh(psi + m4),
+             tanh(psi + m5), tanh(psi + m6)] * 3,                                     # (4.8)
+            e1 * e1 + e2 * e2 + e3 * e3 + e4 * e4 + e5 * e5 + e6 * e6)
+
+    def _stepped21(self, values, weights: list, signals, zeta: list,
+                   error2: float) -> tuple[list, list]:
+        """τ of Eq. (4.10) and Θ advanced by one Euler step, projected (4.7) and kept in the
+        ball, the 21 weights written out on floats, from the 15 joint signals (the first 15
+        of ``signals``: q̇_r − q̇^d, q̈_r − q̈^d, −T12⁻¹R⁻¹ s, s, T12 s), the 21 features ζ and
+        ‖x̃‖² = ``error2``.  With g_k = −dt (T12 s)_k / z the increment is dt Φ_j = g_k ζ_j
+        for weight j of network k, so Θᵀ(dt Φ) = Σ_k g_k (ΞΘ)_k, and the bent step is
+        Θ b + dt Φ with b = 1 − dt (ΘᵀΘ − M_θ)(ΘᵀΦ)/(δ ΘᵀΘ) at the boundary, 1 elsewhere."""
+        l1, l2, l3, m1, m2, m3, f1, f2, f3, s1, s2, s3, u1, u2, u3 = signals[:15]
         (z0, z1, z2, z3, z4, z5, z6, z7, z8, z9, z10, z11, z12, z13, z14, z15, z16, z17, z18,
-         z19, z20) = map(tanh, out[15:])                                           # (4.8)
+         z19, z20) = zeta
         (t0, t1, t2, t3, t4, t5, t6, t7, t8, t9, t10, t11, t12, t13, t14, t15, t16, t17, t18,
          t19, t20) = weights
         d1 = z0 * t0 + z1 * t1 + z2 * t2 + z3 * t3 + z4 * t4 + z5 * t5 + z6 * t6  # ΞΘ (4.9)
@@ -380,15 +437,17 @@ class NeuralHinfLaw(GuardedLaw):
         if n2 > radius2:                                   # the ball, as clip_to_ball
             scale = math.sqrt(radius2 / n2)
             stepped = [x * scale for x in stepped]
+        (v1, v2, v3), (a1, a2, a3) = values[3:]
         return self._torque3(values, (v1 + l1, v2 + l2, v3 + l3), (a1 + m1, a2 + m2, a3 + m3),
-                             (d1, d2, d3), (f1, f2, f3), s1, s2, s3,
-                             e1 * e1 + e2 * e2 + e3 * e3 + e4 * e4 + e5 * e5 + e6 * e6), stepped
+                             (d1, d2, d3), (f1, f2, f3), s1, s2, s3, error2), stepped
 
     def advance_floats(self, t: float, values) -> Advance:
         """Torque for this sample and Θ advanced by one Euler step, kept in the region
         (by :meth:`_advance21` for 3 networks of 7 neurons and Z = z I); otherwise with
         the increment dt Φ and Θᵀ(dt Φ) of :meth:`_terms`, the projection (4.7) bends the
         increment by dt (Θᵀ Θ − M_θ)(ΘᵀΦ)/(δ ΘᵀΘ) Θ at the boundary only."""
+        if self._book:
+            return Advance(*self._advance_book(values, self._weights))
         if self._written:
             return Advance(*self._advance21(values, self._weights))
         weights = self._weights
