@@ -261,26 +261,24 @@ class NeuralHinfLaw(GuardedLaw):
         """The constants of :meth:`_advance_book`, when the 15 joint signals of the block
         product (rows of ``rows``, over [q̃; q̃̇]) read joint i's errors only, as they do for a
         diagonal Λ, T11, T12 and R (then q̇_r − q̇^d = −λ_i q̃_i, q̈_r − q̈^d = −λ_i q̃̇_i and the
-        other three α q̃_i + β q̃̇_i), and every neuron of every network has the same input
-        weights and the networks the same biases (the book's, :func:`book_hidden_layers`):
-        then ζ_1 = ζ_2 = ζ_3 = tanh(ψ + m) with ψ = w x_e one scalar (Eq. 4.11).  Returns
-        whether both hold."""
+        other three α q̃_i + β q̃̇_i), and the hidden layers are the book's
+        (:func:`book_hidden_layers`: every neuron sees ψ of Eq. (4.11), and the networks have
+        the same biases), so that ζ_1 = ζ_2 = ζ_3 = tanh(ψ + m).  Returns whether both hold."""
         layers, n = self.layers, 3
         allowed = np.zeros_like(rows, dtype=bool)
         for group in range(5):
             for i in range(n):
                 allowed[group * n + i, [i] if group == 0 else [n + i] if group == 1 else
                         [i, n + i]] = True
-        stacked, biases = layers._stacked, layers.biases
-        if np.any(rows[~allowed]) or not (np.all(stacked == stacked[0])
-                                           and np.all(biases == biases[0])):
+        psi_row = book_hidden_layers(n, 1)._stacked[0]
+        if np.any(rows[~allowed]) or not (np.all(layers._stacked == psi_row)
+                                           and np.all(layers.biases == layers.biases[0])):
             return False
         gains = [rows[i, i] for i in range(n)] + [rows[n + i, n + i] for i in range(n)]
         for row in range(2 * n, 5 * n):
             gains += [rows[row, row % n], rows[row, n + row % n]]
         self._book_gains = tuple(map(float, gains))
-        self._book_input = tuple(stacked[0].tolist())
-        self._book_biases = tuple(biases[0].tolist())
+        self._book_biases = tuple(layers.biases[0].tolist())
         return True
 
     @property
@@ -378,15 +376,13 @@ class NeuralHinfLaw(GuardedLaw):
     def _advance_book(self, values, weights: list) -> tuple[list, list]:
         """:meth:`_advance21` with the constants of :meth:`_setup_book` (joint signals that
         read joint i's errors only, one hidden layer shared by the three networks), all on
-        floats: the signals α q̃_i + β q̃̇_i, ψ = w x_e (Eq. 4.11) and the 7 features
-        tanh(ψ + m_i), the same for every network."""
+        floats: the signals α q̃_i + β q̃̇_i, ψ = Σ q̃_i + Σ q̃̇_i − Σ q̈^d_i (Eq. 4.11) and the
+        7 features tanh(ψ + m_i), the same for every network."""
         (q1, q2, q3), (w1, w2, w3), (r1, r2, r3), (v1, v2, v3), (a1, a2, a3) = values
         e1, e2, e3, e4, e5, e6 = q1 - r1, q2 - r2, q3 - r3, w1 - v1, w2 - v2, w3 - v3
         (k1, k2, k3, h1, h2, h3, f1, g1, f2, g2, f3, g3, s1, t1, s2, t2, s3, t3, u1, p1, u2, p2,
          u3, p3) = self._book_gains
-        (c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11, c12, c13, c14) = self._book_input
-        psi = (c0 * a1 + c1 * a2 + c2 * a3 + c3 * v1 + c4 * v2 + c5 * v3 + c6 * r1 + c7 * r2
-               + c8 * r3 + c9 * w1 + c10 * w2 + c11 * w3 + c12 * q1 + c13 * q2 + c14 * q3)
+        psi = e1 + e2 + e3 + e4 + e5 + e6 - (a1 + a2 + a3)                       # (4.11)
         m0, m1, m2, m3, m4, m5, m6 = self._book_biases
         return self._stepped21(
             values, weights,
@@ -420,16 +416,24 @@ class NeuralHinfLaw(GuardedLaw):
                  + t8 * t8 + t9 * t9 + t10 * t10 + t11 * t11 + t12 * t12 + t13 * t13 + t14 * t14
                  + t15 * t15 + t16 * t16 + t17 * t17 + t18 * t18 + t19 * t19 + t20 * t20)
         M_theta, delta = self.M_theta, self.delta
-        b = 1.0 - (norm2 - M_theta) * outward / (delta * norm2) \
-            if norm2 > M_theta and outward > 0 else 1.0                              # (4.7)
+        if norm2 > M_theta and outward > 0:            # (4.7) at the boundary: Θ b + dt Φ
+            b = 1.0 - (norm2 - M_theta) * outward / (delta * norm2)
+            stepped = [
+                t0 * b + g1 * z0, t1 * b + g1 * z1, t2 * b + g1 * z2, t3 * b + g1 * z3,
+                t4 * b + g1 * z4, t5 * b + g1 * z5, t6 * b + g1 * z6, t7 * b + g2 * z7,
+                t8 * b + g2 * z8, t9 * b + g2 * z9, t10 * b + g2 * z10, t11 * b + g2 * z11,
+                t12 * b + g2 * z12, t13 * b + g2 * z13, t14 * b + g3 * z14, t15 * b + g3 * z15,
+                t16 * b + g3 * z16, t17 * b + g3 * z17, t18 * b + g3 * z18, t19 * b + g3 * z19,
+                t20 * b + g3 * z20]
+        else:                                           # elsewhere Θ + dt Φ (b = 1)
+            stepped = [
+                t0 + g1 * z0, t1 + g1 * z1, t2 + g1 * z2, t3 + g1 * z3, t4 + g1 * z4,
+                t5 + g1 * z5, t6 + g1 * z6, t7 + g2 * z7, t8 + g2 * z8, t9 + g2 * z9,
+                t10 + g2 * z10, t11 + g2 * z11, t12 + g2 * z12, t13 + g2 * z13, t14 + g3 * z14,
+                t15 + g3 * z15, t16 + g3 * z16, t17 + g3 * z17, t18 + g3 * z18, t19 + g3 * z19,
+                t20 + g3 * z20]
         (x0, x1, x2, x3, x4, x5, x6, x7, x8, x9, x10, x11, x12, x13, x14, x15, x16, x17, x18,
-         x19, x20) = stepped = [
-            t0 * b + g1 * z0, t1 * b + g1 * z1, t2 * b + g1 * z2, t3 * b + g1 * z3,
-            t4 * b + g1 * z4, t5 * b + g1 * z5, t6 * b + g1 * z6, t7 * b + g2 * z7,
-            t8 * b + g2 * z8, t9 * b + g2 * z9, t10 * b + g2 * z10, t11 * b + g2 * z11,
-            t12 * b + g2 * z12, t13 * b + g2 * z13, t14 * b + g3 * z14, t15 * b + g3 * z15,
-            t16 * b + g3 * z16, t17 * b + g3 * z17, t18 * b + g3 * z18, t19 * b + g3 * z19,
-            t20 * b + g3 * z20]
+         x19, x20) = stepped
         n2 = (x0 * x0 + x1 * x1 + x2 * x2 + x3 * x3 + x4 * x4 + x5 * x5 + x6 * x6 + x7 * x7
               + x8 * x8 + x9 * x9 + x10 * x10 + x11 * x11 + x12 * x12 + x13 * x13 + x14 * x14
               + x15 * x15 + x16 * x16 + x17 * x17 + x18 * x18 + x19 * x19 + x20 * x20)
