@@ -317,3 +317,75 @@ def test_neural_float_path_with_other_layers_and_Z_equals_its_formula(Z):
     assert np.abs(got - want).max() <= 1e-12 * np.abs(want).max()
     assert np.abs(law.theta - theta).max() <= 1e-12 * np.abs(theta).max()
     assert law.theta @ law.theta > law.M_theta
+
+
+def _neural_variant(layers=None, T0=None, R=None, Z=10.0):
+    """A 3-joint neural law on the ``ch4_neural`` design with other hidden layers or gains."""
+    from runtime.artifact import read_artifact
+    from runtime.laws.game import stored_design
+    from runtime.laws.neural import NeuralHinfLaw
+    from runtime.layouts import LAYOUTS
+    design = stored_design(read_artifact(ARTIFACTS / "ch4_neural.h5"), LAYOUTS["neural_hinf"])
+    return NeuralHinfLaw(design.robot, design.T0 if T0 is None else T0,
+                         design.R if R is None else R, Z, 2e-9, 1e-9, design.dt, layers=layers,
+                         vsc_gain=1.5)
+
+
+@pytest.mark.parametrize("variant", ["book", "random layers", "coupled gains", "shared weights"])
+@pytest.mark.parametrize("entry", ["step", "step_floats"])
+def test_neural_written_paths_equal_their_formula(variant, entry):
+    """The two written-out paths of the neural law for 3 networks of 7 neurons and Z = z I:
+    the book's (diagonal gains, ψ of Eq. (4.11) shared by the networks: ``_advance_book``)
+    and the block product (``_advance21``) for random hidden layers, for T11, T12, R that
+    couple the joints, and for a hidden layer that every neuron shares but whose weights are
+    not the book's ±1; each against Eqs. (4.8)-(4.12) in numpy with the projection and the
+    clip acting, torques and the final Θ to 1e-12."""
+    from runtime.laws.neural import HiddenLayers, book_hidden_layers
+    rng = np.random.default_rng(23)
+    layers, T0, R = None, None, None
+    if variant == "random layers":
+        layers = HiddenLayers(rng.standard_normal((3, 7, 15)), rng.uniform(-1, 1, (3, 7)))
+    elif variant == "coupled gains":
+        T0 = np.eye(6)
+        T0[3:, :3] = 30 * np.eye(3) + 3 * rng.standard_normal((3, 3))
+        T0[3:, 3:] = 30 * np.eye(3) + 3 * rng.standard_normal((3, 3))
+        G = rng.standard_normal((3, 3))
+        R = G @ G.T + 3 * np.eye(3)
+    elif variant == "shared weights":
+        book = book_hidden_layers(3)
+        layers = HiddenLayers(0.5 * book.weights, book.biases)
+    law = _neural_variant(layers, T0, R)
+    assert law._written and law._book == (variant == "book")
+    ms = samples(3, 300, seed=29)
+    for m in ms:
+        m.q[:] *= 10
+        m.qd[:] *= 10
+    law.reset()
+    if entry == "step":
+        got = np.array([law.step(k * law.dt, m).u for k, m in enumerate(ms)])
+    else:
+        got = np.array([law.step_floats(k * law.dt, tuple(getattr(m, f).tolist() for f in
+                                                              JOINT_FIELDS)).u
+                        for k, m in enumerate(ms)])
+    want, theta = plain_neural(law, ms)
+    assert np.abs(got - want).max() <= 1e-12 * np.abs(want).max()
+    assert np.abs(law.theta - theta).max() <= 1e-12 * np.abs(theta).max()
+    assert law.theta @ law.theta > law.M_theta                 # the projection acted
+    assert np.isclose(law.theta @ law.theta, law.M_theta + law.delta, rtol=1e-12)   # the clip
+
+
+def test_neural_book_path_refuses_as_the_guard_does():
+    """A sample whose q̇ overflows the model (the arm's kernel falls back to numpy, which
+    gives inf) is refused on the book's path with Θ and the time unchanged."""
+    from runtime.errors import MeasurementError
+    law = _neural_variant()
+    assert law._book
+    ms = samples(3, 3, seed=31)
+    law.reset()
+    law.step(0.0, ms[0])
+    before = law.theta
+    bad = dataclasses.replace(ms[1], qd=np.array([1e200, 0.0, 0.0]))
+    with pytest.raises(MeasurementError, match="non-finite"):
+        law.step(law.dt, bad)
+    assert np.array_equal(law.theta, before)
+    law.step(law.dt, ms[1])                                     # the same time is accepted
