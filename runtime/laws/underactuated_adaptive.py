@@ -46,6 +46,9 @@ network weights carry over for the joints both phases control.  Estimates are st
 
 from __future__ import annotations
 
+import math
+from operator import mul
+
 import numpy as np
 
 from runtime.artifact import Artifact
@@ -220,8 +223,16 @@ class PhaseAdaptiveLaw(PhaseLaw):
         raise NotImplementedError
 
     def update(self, m: Measurement, x: dict, Y: np.ndarray, s: np.ndarray):
-        """(τ of the unlocked active joints, unconstrained estimate rate) for error signals ``x``."""
+        """(τ of the unlocked active joints, the estimate after one Euler step of its rate,
+        projected (4.7) and kept in the region) for error signals ``x``."""
         raise NotImplementedError
+
+    def stepped(self, phi: np.ndarray) -> np.ndarray:
+        """θ̂ + dt Proj[Φ] of Eq. (4.7) for the unconstrained rate ``phi``, pulled back onto
+        the ball θ̂ᵀθ̂ ≤ M_θ + δ (``runtime.laws.adaptive``)."""
+        return clip_to_ball(self.estimate + self.dt * projection(self.estimate, phi, self.M_theta,
+                                                                 self.delta),
+                            self.M_theta + self.delta)
 
     def advance(self, t: float, m: Measurement) -> Advance:
         plan, q_d, qd_d, qdd_d, qd = self.sample(t, m)
@@ -233,10 +244,7 @@ class PhaseAdaptiveLaw(PhaseLaw):
             Y = self.regressor(m.q, qd, qd_d - tr.lam @ q_err, qdd_d - tr.lam @ qd_err)
         except SingularCoupling as exc:
             raise MeasurementError(str(exc)) from None
-        tau_a, phi = self.update(m, x, Y, s)
-        estimate = clip_to_ball(self.estimate + self.dt * projection(self.estimate, phi, self.M_theta,
-                                                                     self.delta),
-                                self.M_theta + self.delta)
+        tau_a, estimate = self.update(m, x, Y, s)
         tau = np.zeros(self.phase.n)
         tau[self.active] = tau_a
         status = self.report_reference({"estimate_norm": float(np.sqrt(self.estimate @ self.estimate))},
@@ -258,7 +266,7 @@ class PhaseModelAdaptiveLaw(PhaseAdaptiveLaw):
 
     def update(self, m, x, Y, s):
         tau = Y @ (self.theta_nominal + self.estimate) - self.feedback @ s
-        return tau, -self.gain_inv @ (Y.T @ (self.transform.T12 @ s))
+        return tau, self.stepped(-self.gain_inv @ (Y.T @ (self.transform.T12 @ s)))
 
 
 class PhaseNeuralLaw(PhaseAdaptiveLaw):
@@ -291,6 +299,8 @@ class PhaseNeuralLaw(PhaseAdaptiveLaw):
         size = n_c * self.layers.neurons
         super().__init__(nominal, phase, T0, R, Z, M_theta, delta, np.full(size, float(theta0)),
                          size, durations, setpoint, dt, torque_limit)
+        self._networks, self._biases = n_c, self.layers.biases[0].tolist()
+        self._rate_scale = -self.dt * float(self.gain_inv[0, 0])          # −σ dt / z
 
     def handed_over(self, previous):
         """This phase's Θ(0) with the blocks of the joints ``previous`` also controlled (and
@@ -306,14 +316,32 @@ class PhaseNeuralLaw(PhaseAdaptiveLaw):
         return theta
 
     def update(self, m, x, Y, s):
-        c = self.controlled
-        x_e = np.concatenate((x["qdd_d"], x["qd_d"], x["q_d"], x["qd"][c], m.q[c]))
-        zeta = self.layers.features(x_e)
-        bound = self.vsc_gain * np.sqrt(x["q_err"] @ x["q_err"] + x["qd_err"] @ x["qd_err"])  # (4.12)
-        tau = (Y @ self.theta_nominal + self.layers.output(zeta, self.estimate) - self.feedback @ s
-               - (self.sign * bound) * (self.transform.T12_inv @ np.sign(s)))
-        phi = -self.gain_inv @ self.layers.transpose_output(zeta, self.transform.T12 @ s)
-        return tau, phi
+        """τ of (5.29) and Θ stepped, the networks on floats.  The book's hidden layers give
+        every neuron of every network the input ψ = Σ q̃_c + Σ q̃̇_c − Σ q̈_c^d (Eq. 4.11), so
+        the p features ζ = tanh(ψ + m) (Eq. 4.8) are those of every network; with Z = z I
+        the Euler increment is dt Φ_kj = g_k ζ_j, g_k = −σ dt (T12 s)_k / z, and
+        Θᵀ(dt Φ) = Σ_k g_k (ΞΘ)_k; the projection (4.7) makes the step Θ b + dt Φ with
+        b = 1 − (ΘᵀΘ − M_θ) Θᵀ(dt Φ) / (δ ΘᵀΘ) at the boundary, then the ball as
+        :func:`~runtime.laws.adaptive.clip_to_ball`."""
+        p, tr = self.layers.neurons, self.transform
+        psi = sum(x["q_err"].tolist()) + sum(x["qd_err"].tolist()) - sum(x["qdd_d"].tolist())
+        zeta = [math.tanh(psi + bias) for bias in self._biases]                      # (4.8)
+        theta = self.estimate.tolist()
+        net = [sum(map(mul, zeta, theta[k * p:(k + 1) * p])) for k in range(self._networks)]
+        bound = self.vsc_gain * math.sqrt(x["q_err"] @ x["q_err"] + x["qd_err"] @ x["qd_err"])
+        tau = (Y @ self.theta_nominal + np.array(net) - self.feedback @ s       # (5.29), (4.12)
+               - (self.sign * bound) * (tr.T12_inv @ np.sign(s)))
+        rates = [self._rate_scale * v for v in (tr.T12 @ s).tolist()]
+        outward, norm2 = sum(map(mul, rates, net)), sum(map(mul, theta, theta))
+        b = 1.0 - (norm2 - self.M_theta) * outward / (self.delta * norm2) \
+            if norm2 > self.M_theta and outward > 0 else 1.0                          # (4.7)
+        estimate = [theta[k * p + j] * b + g * z for k, g in enumerate(rates)
+                    for j, z in enumerate(zeta)]
+        n2, radius2 = sum(map(mul, estimate, estimate)), self.M_theta + self.delta
+        if n2 > radius2:
+            scale = math.sqrt(radius2 / n2)
+            estimate = [e * scale for e in estimate]
+        return tau, estimate
 
 
 def hand_over(previous, following) -> None:

@@ -389,3 +389,49 @@ def test_neural_book_path_refuses_as_the_guard_does():
         law.step(law.dt, bad)
     assert np.array_equal(law.theta, before)
     law.step(law.dt, ms[1])                                     # the same time is accepted
+
+
+def plain_phase_neural_update(law, m, x, Y, s):
+    """Eq. (5.29) with numpy, the form of the law before its networks ran on floats: ζ from
+    the hidden layers' weights and biases, Ξ formed, τ = Ȳθ0 + ΞΘ − σT12⁻¹(R⁻¹s + k sgn s),
+    Θ ← clip(Θ + dt Proj[−σZ⁻¹ΞᵀT12 s])."""
+    from runtime.laws.adaptive import clip_to_ball, projection
+    c, layers, tr = law.controlled, law.layers, law.transform
+    x_e = np.concatenate((x["qdd_d"], x["qd_d"], x["q_d"], x["qd"][c], m.q[c]))
+    zeta = np.tanh(np.einsum("kij,j->ki", layers.weights, x_e) + layers.biases)
+    n_c, p = zeta.shape
+    xi = np.zeros((n_c, n_c * p))
+    for k in range(n_c):
+        xi[k, k * p:(k + 1) * p] = zeta[k]
+    bound = law.vsc_gain * np.linalg.norm(np.concatenate((x["q_err"], x["qd_err"])))
+    tau = (Y @ law.theta_nominal + xi @ law.estimate - law.feedback @ s
+           - law.sign * bound * (tr.T12_inv @ np.sign(s)))
+    phi = -law.gain_inv @ (xi.T @ (tr.T12 @ s))
+    return tau, clip_to_ball(law.estimate + law.dt * projection(law.estimate, phi, law.M_theta,
+                                                                law.delta),
+                             law.M_theta + law.delta)
+
+
+@pytest.mark.parametrize("phase", ["APA_u", "APA_l"])
+def test_phase_neural_law_equals_eq_5_29_in_numpy(phase):
+    """The Chapter 5 neural law of each phase of ``ch5_apa_neural`` (one network of q2 in
+    APA_u, passive; two of q1, q3 in APA_l), its networks and Θ step on floats, against
+    Eq. (5.29) with numpy over 300 samples from a reset, with the region small enough that the
+    projection and the clip act: torques and the final Θ to 1e-12."""
+    import types
+    supervisor = runtime.load(ARTIFACTS / "ch5_apa_neural.h5")
+    law = supervisor.bank[phase]
+    law.M_theta, law.delta = 2e-9, 1e-9
+    plain = copy.copy(law)
+    plain.update = types.MethodType(plain_phase_neural_update, plain)
+    rng = np.random.default_rng(37)
+    ms = [Measurement(*(0.3 * rng.standard_normal((5, 3))), configuration="APA")
+          for _ in range(300)]
+    for which in (law, plain):
+        which.reset()
+    got = np.array([law.step(k * law.dt, m).u for k, m in enumerate(ms)])
+    want = np.array([plain.step(k * law.dt, m).u for k, m in enumerate(ms)])
+    assert np.abs(got - want).max() <= 1e-12 * np.abs(want).max()
+    assert np.abs(law.estimate - plain.estimate).max() <= 1e-12 * np.abs(plain.estimate).max()
+    assert law.estimate @ law.estimate > law.M_theta                  # the projection acted
+    assert np.isclose(law.estimate @ law.estimate, law.M_theta + law.delta, rtol=1e-12)
