@@ -10,18 +10,29 @@ those samples through ``controller.step`` from a reset (process CPU time, best o
 (``PhaseNeuralLaw.update`` minus its regressor product, resp. ``neural_terms`` with its
 model-term products): the figure says how much a faster network could give.
 
+With ``--baseline DIR`` (a tree exported from an earlier commit) the same is measured there,
+in fresh processes alternating with this tree's for ``--rounds`` rounds (best of each), and
+the commands of the two trees' replays are compared (largest difference relative to the
+largest command).
+
 Usage:  OPENBLAS_NUM_THREADS=1 PYTHONPATH=. python benchmarks/bench_neural_laws.py [NAME ...]
-        [--repeats R] [--duration S]
+        [--repeats R] [--duration S] [--baseline DIR --rounds K]
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
+import os
+import subprocess
+import sys
 import time
 from pathlib import Path
 
 import runtime
+import numpy as np
+
 from runtime.sim import run
 from synth.build import kind_of, read_problem
 from synth.spec import load_spec
@@ -88,26 +99,70 @@ def network_share(name: str, controller, samples) -> float:
     return clock[0] / len(samples)
 
 
+def measure(name: str, repeats: int, duration: float) -> dict:
+    """µs per step, µs of it in the network part, and the commands of one replay."""
+    spec = load_spec(ROOT / "specs" / f"{name}.yaml")
+    problem = read_problem(kind_of(spec), spec)
+    _, scenario = problem.simulation.cases[-1]
+    duration = min(duration, scenario.duration)
+    scenario = dataclasses.replace(scenario, duration=duration, index_horizon=duration)
+    recorder = Recorder(runtime.load(ROOT / "artifacts" / f"{name}.h5"))
+    run(recorder, problem.simulation.plant, scenario)
+    samples, law = list(recorder.samples), recorder.inner
+    step = min(replay(law, samples) for _ in range(repeats))
+    part = network_share(name, law, samples)
+    law.reset()
+    commands = [np.asarray(law.step(t, m).u).tolist() for t, m in samples]
+    return {"samples": len(samples), "step": step * 1e6, "part": part * 1e6, "u": commands}
+
+
+def against_baseline(args) -> None:
+    """This tree against ``args.baseline`` in alternating fresh processes (module docstring)."""
+    best, commands = {}, {}
+    for _ in range(args.rounds):
+        for label, tree in (("now", ROOT), ("baseline", args.baseline.resolve())):
+            env = {**os.environ, "PYTHONPATH": str(tree), "OPENBLAS_NUM_THREADS": "1"}
+            raw = subprocess.run([sys.executable, __file__, "--raw", "--repeats",
+                                  str(args.repeats), "--duration", str(args.duration),
+                                  *args.names], env=env, check=True, capture_output=True,
+                                 text=True).stdout
+            for name, out in json.loads(raw).items():
+                for key in ("step", "part"):
+                    best[label, name, key] = min(best.get((label, name, key), np.inf), out[key])
+                commands[label, name] = np.array(out["u"])
+    print(f"load average {os.getloadavg()[0]:.1f}; best of {args.rounds} rounds, us per step")
+    print("| artifact | step now | baseline | baseline / now | networks now | baseline | "
+          "commands, largest relative difference |\n|---|---|---|---|---|---|---|")
+    for name in args.names:
+        now, base = commands["now", name], commands["baseline", name]
+        difference = np.abs(now - base).max() / np.abs(base).max()
+        print(f"| {name} | {best['now', name, 'step']:.1f} | {best['baseline', name, 'step']:.1f}"
+              f" | {best['baseline', name, 'step'] / best['now', name, 'step']:.2f} | "
+              f"{best['now', name, 'part']:.1f} | {best['baseline', name, 'part']:.1f} | "
+              f"{difference:.1e} |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("names", nargs="*", default=list(NAMES))
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--duration", type=float, default=1.0, help="simulated seconds recorded")
+    ap.add_argument("--baseline", type=Path, help="tree of an earlier commit to compare with")
+    ap.add_argument("--rounds", type=int, default=2, help="alternations with --baseline")
+    ap.add_argument("--raw", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.raw:
+        print(json.dumps({name: measure(name, args.repeats, args.duration)
+                          for name in args.names}))
+        return
+    if args.baseline is not None:
+        against_baseline(args)
+        return
     print("| artifact | samples | us per step | of which the networks' part (us) |")
     print("|---|---|---|---|")
     for name in args.names:
-        spec = load_spec(ROOT / "specs" / f"{name}.yaml")
-        problem = read_problem(kind_of(spec), spec)
-        _, scenario = problem.simulation.cases[-1]
-        duration = min(args.duration, scenario.duration)
-        scenario = dataclasses.replace(scenario, duration=duration, index_horizon=duration)
-        recorder = Recorder(runtime.load(ROOT / "artifacts" / f"{name}.h5"))
-        run(recorder, problem.simulation.plant, scenario)
-        samples = list(recorder.samples)
-        step = min(replay(recorder.inner, samples) for _ in range(args.repeats))
-        part = network_share(name, recorder.inner, samples)
-        print(f"| {name} | {len(samples)} | {step * 1e6:.1f} | {part * 1e6:.1f} |")
+        out = measure(name, args.repeats, args.duration)
+        print(f"| {name} | {out['samples']} | {out['step']:.1f} | {out['part']:.1f} |")
 
 
 if __name__ == "__main__":
