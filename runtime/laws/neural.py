@@ -447,7 +447,8 @@ class NeuralHinfLaw(GuardedLaw):
 
     def advance_floats(self, t: float, values) -> Advance:
         """Torque for this sample and Θ advanced by one Euler step, kept in the region
-        (by :meth:`_advance21` for 3 networks of 7 neurons and Z = z I); otherwise with
+        (for 3 networks of 7 neurons and Z = z I by :meth:`_advance_book` where the gains
+        are diagonal and the hidden layers the book's, else by :meth:`_advance21`); otherwise with
         the increment dt Φ and Θᵀ(dt Φ) of :meth:`_terms`, the projection (4.7) bends the
         increment by dt (Θᵀ Θ − M_θ)(ΘᵀΦ)/(δ ΘᵀΘ) Θ at the boundary only."""
         if self._book:
