@@ -8,7 +8,9 @@ and last case, loads the golden artifact's controller, runs the case once (cut t
 those samples through ``controller.step`` from a reset (process CPU time, best of
 ``--repeats`` passes).  In one further pass the network part is timed by wrapping it
 (``PhaseNeuralLaw.update`` minus its regressor product, resp. ``neural_terms`` with its
-model-term products): the figure says how much a faster network could give.
+model-term products): the figure says how much a faster network could give.  For
+``ch5_apa_neural`` each phase's network part is also timed alone on one sample
+(:func:`update_costs`).
 
 With ``--baseline DIR`` (a tree exported from an earlier commit) the same is measured there,
 in fresh processes alternating with this tree's for ``--rounds`` rounds (best of each), and
@@ -30,9 +32,9 @@ import sys
 import time
 from pathlib import Path
 
-import runtime
 import numpy as np
 
+import runtime
 from runtime.sim import run
 from synth.build import kind_of, read_problem
 from synth.spec import load_spec
@@ -99,6 +101,41 @@ def network_share(name: str, controller, samples) -> float:
     return clock[0] / len(samples)
 
 
+def update_costs(controller, windows: int = 30, calls: int = 300) -> dict:
+    """For ``ch5_apa_neural``: process CPU µs per call of each phase's network part on one
+    sample, ``PhaseNeuralLaw.update`` followed, in a tree where ``update`` returns the rate
+    (before the float path), by the projected and clipped Euler step of Θ; best window."""
+    from runtime.laws.adaptive import clip_to_ball, projection
+    from runtime.laws.base import Measurement
+    out = {}
+    for phase, law in controller.bank.items():
+        rng = np.random.default_rng(1)
+        m = Measurement(*(0.3 * rng.standard_normal((5, 3))), configuration="APA")
+        law.reset()
+        _, q_d, qd_d, qdd_d, qd = law.sample(0.0, m)
+        c, tr = law.controlled, law.transform
+        q_err, qd_err = m.q[c] - q_d, qd[c] - qd_d
+        s = tr.T11 @ q_err + tr.T12 @ qd_err
+        x = {"q_err": q_err, "qd_err": qd_err, "q_d": q_d, "qd_d": qd_d, "qdd_d": qdd_d,
+             "qd": qd}
+        Y = law.regressor(m.q, qd, qd_d - tr.lam @ q_err, qdd_d - tr.lam @ qd_err)
+
+        def part(law=law, m=m, x=x, Y=Y, s=s):
+            tau, rate = law.update(m, x, Y, s)
+            if not hasattr(law, "stepped"):
+                clip_to_ball(law.estimate + law.dt * projection(law.estimate, rate, law.M_theta,
+                                                                law.delta),
+                             law.M_theta + law.delta)
+        best = np.inf
+        for _ in range(windows):
+            start = time.process_time()
+            for _ in range(calls):
+                part()
+            best = min(best, (time.process_time() - start) / calls)
+        out[phase] = best * 1e6
+    return out
+
+
 def measure(name: str, repeats: int, duration: float) -> dict:
     """µs per step, µs of it in the network part, and the commands of one replay."""
     spec = load_spec(ROOT / "specs" / f"{name}.yaml")
@@ -113,7 +150,9 @@ def measure(name: str, repeats: int, duration: float) -> dict:
     part = network_share(name, law, samples)
     law.reset()
     commands = [np.asarray(law.step(t, m).u).tolist() for t, m in samples]
-    return {"samples": len(samples), "step": step * 1e6, "part": part * 1e6, "u": commands}
+    updates = update_costs(law) if name.startswith("ch5") else {}
+    return {"samples": len(samples), "step": step * 1e6, "part": part * 1e6, "u": commands,
+            **{f"update {phase}": us for phase, us in updates.items()}}
 
 
 def against_baseline(args) -> None:
@@ -127,7 +166,7 @@ def against_baseline(args) -> None:
                                   *args.names], env=env, check=True, capture_output=True,
                                  text=True).stdout
             for name, out in json.loads(raw).items():
-                for key in ("step", "part"):
+                for key in ("step", "part", *(k for k in out if k.startswith("update"))):
                     best[label, name, key] = min(best.get((label, name, key), np.inf), out[key])
                 commands[label, name] = np.array(out["u"])
     print(f"load average {os.getloadavg()[0]:.1f}; best of {args.rounds} rounds, us per step")
@@ -140,6 +179,11 @@ def against_baseline(args) -> None:
               f" | {best['baseline', name, 'step'] / best['now', name, 'step']:.2f} | "
               f"{best['now', name, 'part']:.1f} | {best['baseline', name, 'part']:.1f} | "
               f"{difference:.1e} |")
+    for (label, name, key), us in sorted(best.items()):
+        if key.startswith("update") and label == "now":
+            base = best["baseline", name, key]
+            print(f"{name}, {key} and the step of its estimate, one sample, best window: now "
+                  f"{us:.1f} us, baseline {base:.1f} us ({base / us:.2f}x)")
 
 
 def main() -> None:
@@ -163,6 +207,8 @@ def main() -> None:
     for name in args.names:
         out = measure(name, args.repeats, args.duration)
         print(f"| {name} | {out['samples']} | {out['step']:.1f} | {out['part']:.1f} |")
+        for key in (k for k in out if k.startswith("update")):
+            print(f"{name}, {key} and the step of its estimate: {out[key]:.1f} us")
 
 
 if __name__ == "__main__":
