@@ -299,7 +299,8 @@ class PhaseNeuralLaw(PhaseAdaptiveLaw):
         size = n_c * self.layers.neurons
         super().__init__(nominal, phase, T0, R, Z, M_theta, delta, np.full(size, float(theta0)),
                          size, durations, setpoint, dt, torque_limit)
-        self._networks, self._biases = n_c, self.layers.biases[0].tolist()
+        self._networks, self._neurons = n_c, self.layers.neurons
+        self._biases = self.layers.biases[0].tolist()
         self._feedback_rows, self._T12_rows, self._T12_inv_rows = (
             self.feedback.tolist(), self.transform.T12.tolist(), self.transform.T12_inv.tolist())
         self._rate_scale = -self.dt * float(self.gain_inv[0, 0])          # −σ dt / z
@@ -325,7 +326,7 @@ class PhaseNeuralLaw(PhaseAdaptiveLaw):
         Θᵀ(dt Φ) = Σ_k g_k (ΞΘ)_k; the projection (4.7) makes the step Θ b + dt Φ with
         b = 1 − (ΘᵀΘ − M_θ) Θᵀ(dt Φ) / (δ ΘᵀΘ) at the boundary, then the ball as
         :func:`~runtime.laws.adaptive.clip_to_ball`."""
-        p = self.layers.neurons
+        p = self._neurons
         q_err, qd_err, sv = x["q_err"].tolist(), x["qd_err"].tolist(), s.tolist()
         psi = sum(q_err) + sum(qd_err) - sum(x["qdd_d"].tolist())                  # (4.11)
         zeta = [math.tanh(psi + bias) for bias in self._biases]                      # (4.8)
@@ -334,7 +335,7 @@ class PhaseNeuralLaw(PhaseAdaptiveLaw):
         bound = self.sign * self.vsc_gain * math.sqrt(sum(map(mul, q_err, q_err))
                                                       + sum(map(mul, qd_err, qd_err)))  # (4.12)
         signs = [(v > 0) - (v < 0) for v in sv]                       # sgn, 0 at 0 as numpy's
-        tau = Y @ self.theta_nominal + np.array([                                    # (5.29)
+        tau = Y.dot(self.theta_nominal) + np.array([                                 # (5.29)
             d - sum(map(mul, feedback, sv)) - bound * sum(map(mul, inverse, signs))
             for d, feedback, inverse in zip(net, self._feedback_rows, self._T12_inv_rows)])
         rates = [self._rate_scale * sum(map(mul, row, sv)) for row in self._T12_rows]
