@@ -13,16 +13,17 @@ well and says little about BLAS kernels of different shapes.
 
 With ``--baseline DIR`` (a tree exported from an earlier commit) the same is counted there, in
 a second valgrind run, and both are printed side by side.  With ``--pieces NAME`` it instead counts
-the parts of one ``ch3_lpv_of`` or ``ch4_neural`` step (:func:`pieces`,
-:func:`neural_pieces`): where the floor of the step lies in numpy and Python.
+the parts of one ``ch3_lpv_of``, ``ch4_neural`` or ``ch2_hinf`` step (:func:`pieces`,
+:func:`neural_pieces`, :func:`ch2_pieces`): where the floor of the step lies in numpy and Python.
 
 Usage:  python benchmarks/count_law_instructions.py [NAME ...] [--steps N] [--baseline DIR]
-        python benchmarks/count_law_instructions.py --pieces {ch3_lpv_of,ch4_neural} [--steps N]
+        python benchmarks/count_law_instructions.py --pieces {ch3_lpv_of,ch4_neural,ch2_hinf} [--steps N]
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import subprocess
 import sys
@@ -95,6 +96,41 @@ def neural_pieces() -> dict:
     }
 
 
+def ch2_pieces() -> dict:
+    """The parts of one ``ch2_hinf`` step on the loop's float path (``output_floats``, the
+    entry ``runtime.sim.run`` takes), on one sample from the outer loop's zero state."""
+    import itertools
+
+    import numpy as np
+
+    import runtime
+    law = runtime.load(ROOT / "artifacts" / "ch2_hinf.h5", allow_unverified=True)
+    rng = np.random.default_rng(0)
+    values = tuple((0.04 * rng.standard_normal(3)).tolist() for _ in range(5))
+    q, qd, _, _, qdd_ref = values
+    x = np.ones(law._folded.shape[1])
+    state = x.tolist()
+    times = itertools.count(1)
+
+    def output_floats():
+        law.reset()                    # the outer loop's state back to 0 (cheap, counted)
+        return law.output_floats(next(times) * law.dt, values)
+
+    return {
+        "empty function call": lambda: None,
+        "reset (counted in the two entries below)": law.reset,
+        "output_floats after a reset": output_floats,
+        "advance_floats after a reset": lambda: (law.reset(), law.advance_floats(0.0, values)),
+        "inverse dynamics (unchecked_inverse_dynamics)":
+            lambda: law.robot.unchecked_inverse_dynamics(q, qd, qdd_ref),
+        "numpy: np.array of 18 floats": lambda: np.array(state),
+        "numpy: 15 x 18 product": lambda: law._folded.dot(x),
+        "numpy: tolist of 15": lambda: x[:15].tolist(),
+        "finiteness of the 15 input floats (sum, isfinite)":
+            lambda: math.isfinite(sum(itertools.chain.from_iterable(values))),
+    }
+
+
 def pieces() -> dict:
     """The parts of one ``ch3_lpv_of`` step on the float path, each a callable on one sample
     inside the box, with the cost of calling an empty function and of a few bare numpy calls
@@ -145,7 +181,8 @@ def pieces() -> dict:
 
 def child_pieces(name: str, steps: int) -> None:
     """The timed blocks of :func:`pieces` or :func:`neural_pieces` (run under valgrind)."""
-    for name, call in (neural_pieces() if name == "ch4_neural" else pieces()).items():
+    table = {"ch4_neural": neural_pieces, "ch2_hinf": ch2_pieces}.get(name, pieces)()
+    for name, call in table.items():
         for _ in range(20):
             call()
         time.perf_counter()
@@ -182,7 +219,7 @@ def main():
     ap.add_argument("names", nargs="*", default=list(NAMES))
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--baseline", type=Path)
-    ap.add_argument("--pieces", choices=("ch3_lpv_of", "ch4_neural"),
+    ap.add_argument("--pieces", choices=("ch3_lpv_of", "ch4_neural", "ch2_hinf"),
                     help="count the parts of one step of this law instead")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()

@@ -331,7 +331,9 @@ class GuardedLaw:
             raise MeasurementError(f"the law's arithmetic failed on this sample: {exc}") from None
         u, state = out.u, out.state
         if type(u) is list and (state is None or type(state) is list):
-            finite = _isfinite(sum(u) if state is None else sum(u) + sum(state)) or (
+            # one sum over both lists (the state's from the torque's total): finite only if
+            # every term is, and only when it is not are the lists looked at entry by entry
+            finite = _isfinite(sum(u) if state is None else sum(state, sum(u))) or (
                 finite_floats(u) and (state is None or finite_floats(state)))
         else:
             finite = all_finite(u) and (state is None or all_finite(state))

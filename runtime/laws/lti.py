@@ -77,6 +77,12 @@ class ComputedTorqueLaw(GuardedLaw):
                                  [-o.C, self.Kp - s * o.D, self.Kd]])
         self._inverse = getattr(nominal_robot, "unchecked_inverse_dynamics", None)
         self.float_inputs = self._inverse is not None     # the arm's float kernel serves
+        # The 3-link arm's inverse dynamics on nine floats (bit for bit the list kernel's),
+        # and the product's output buffer (its floats are copied out by ``tolist`` at once).
+        self._inverse3 = getattr(nominal_robot, "unchecked_inverse_scalars", None) \
+            if self.float_inputs and n == 3 else None
+        self._width = self._folded.shape[1]
+        self._product = np.empty(self._folded.shape[0])
         self.commit(self.initial_state())
 
     def initial_state(self):
@@ -85,7 +91,7 @@ class ComputedTorqueLaw(GuardedLaw):
         return state.tolist() if self.float_inputs else state
 
     def commit(self, state) -> None:
-        self.outer.commit(state)
+        self.outer.state = state            # the outer loop's commit (DiscreteLTI.commit), one call less
 
     def advance(self, t: float, m: Measurement) -> Advance:
         if self.float_inputs:
@@ -98,17 +104,25 @@ class ComputedTorqueLaw(GuardedLaw):
 
     def advance_floats(self, t: float, values) -> Advance:
         """The same product (y = s_y e folded into its columns) on the fields as floats, τ by
-        the arm's inverse-dynamics kernel (``unchecked_inverse_dynamics``, Eq. 2.1); x_K is
-        carried as a list of floats (the product's first rows), so that nothing is converted
-        twice."""
+        the arm's inverse-dynamics kernel (``unchecked_inverse_dynamics``, Eq. 2.1; for three
+        links its form on nine floats, ``unchecked_inverse_scalars``); x_K is carried as a
+        list of floats (the product's first rows), so that nothing is converted twice.  The
+        product stays numpy's (``np.fromiter`` of the 18 floats, one BLAS matrix-vector
+        product into a buffer, ``tolist``): Python sums of its 69 non-zero terms would round
+        differently from BLAS's fused multiply-adds (see docs/performance.md)."""
+        inverse3 = self._inverse3
+        if inverse3 is not None:                         # the 3-link arm, written out
+            (q1, q2, q3), (w1, w2, w3), (r1, r2, r3), (v1, v2, v3), (a1, a2, a3) = values
+            *state, c1, c2, c3 = self._folded.dot(np.fromiter(self.outer.state + [
+                r1 - q1, r2 - q2, r3 - q3, v1 - w1, v2 - w2, v3 - w3], float, self._width),
+                self._product).tolist()
+            try:
+                u = inverse3(q1, q2, q3, w1, w2, w3, a1 + c1, a2 + c2, a3 + c3)
+            except (ValueError, ArithmeticError):        # math refusing a non-finite value
+                u = self._inverse(values[0], values[1], [a1 + c1, a2 + c2, a3 + c3])
+            return Advance(u, state)
         q, qd, q_ref, qd_ref, qdd_ref = values
         ns = self._states
-        if len(q) == 3:                                  # the 3-link arm, written out
-            (q1, q2, q3), (w1, w2, w3), (r1, r2, r3), (v1, v2, v3), (a1, a2, a3) = values
-            stacked = self._folded.dot(np.array(self.outer.state + [
-                r1 - q1, r2 - q2, r3 - q3, v1 - w1, v2 - w2, v3 - w3])).tolist()
-            c1, c2, c3 = stacked[ns:]
-            return Advance(self._inverse(q, qd, [a1 + c1, a2 + c2, a3 + c3]), stacked[:ns])
         stacked = self._folded.dot(np.array(self.outer.state + list(map(sub, q_ref, q))
                                             + list(map(sub, qd_ref, qd)))).tolist()
         return Advance(self._inverse(q, qd, list(map(add, qdd_ref, stacked[ns:]))), stacked[:ns])

@@ -443,6 +443,14 @@ class PlanarArm:
         then falls back to :meth:`unchecked_forward_dynamics`); None for other n."""
         return self._kernels.forward_scalars
 
+    @property
+    def unchecked_inverse_scalars(self):
+        """For three links, :meth:`unchecked_inverse_dynamics`'s kernel on nine floats as
+        arguments, ``(q1, q2, q3, v1, v2, v3, a1, a2, a3) -> [τ1, τ2, τ3]``, bit for bit
+        (``runtime.robots.planar_kernels.inverse3_scalars``), which raises where ``math``
+        refuses a non-finite value; None for other n."""
+        return self._kernels.inverse_scalars
+
     def unchecked_constrained_forward_dynamics(self, q, qd, tau, held) -> list[float]:
         """The accelerations of ``constrained_dynamics(self, q, qd, tau, held)`` (Eq. 6.2) on
         sequences of n floats, unchecked, as a list of floats.

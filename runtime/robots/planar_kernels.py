@@ -51,11 +51,16 @@ class Kernels:
         For three links, ``forward_scalars(q1, q2, q3, v1, v2, v3, t1, t2, t3) -> (a1, a2, a3)``:
         ``forward`` on the nine floats as arguments (:func:`forward3_scalars`, which
         ``forward`` calls); None for other n.
+    inverse_scalars : callable or None
+        For three links, ``inverse_scalars(q1, q2, q3, v1, v2, v3, a1, a2, a3) -> [τ1, τ2, τ3]``:
+        ``torque(q, qd, qd, qdd)`` on the nine floats as arguments, bit for bit
+        (:func:`inverse3_scalars`); None for other n.
     """
 
     forward: Callable
     torque: Callable
     forward_scalars: Callable | None = None
+    inverse_scalars: Callable | None = None
 
 
 @dataclass(frozen=True)
@@ -187,7 +192,8 @@ def kernels(coupling, gravity_moments, friction) -> Kernels:
     if len(f) == 3:
         k = constants3(D, g, f)
         scalars = forward3_scalars(k)
-        return Kernels(partial(_forward3, scalars), partial(_torque3, k), scalars)
+        return Kernels(partial(_forward3, scalars), partial(_torque3, k), scalars,
+                       inverse3_scalars(k))
 
     def forward(q, qd, tau):
         M, b = _model(D, g, f, q, qd)
@@ -360,6 +366,40 @@ def forward3_scalars(k: Constants3, cos=math.cos, sin=math.sin) -> Callable:
         return r1 / M11 - l21 * a2 - l31 * a3, a2, a3
 
     return forward
+
+
+def inverse3_scalars(k: Constants3, cos=math.cos, sin=math.sin) -> Callable:
+    """``inverse(q1, q2, q3, v1, v2, v3, a1, a2, a3) -> [τ₁, τ₂, τ₃]`` of a 3-link arm with the
+    constants ``k``: the inverse dynamics τ = M(q) q̈ + C(q, q̇) q̇ + F(q̇) + G(q), Eq. (2.1),
+    with M and b as :func:`model3` forms them for w = q̇ and the rows of :func:`_torque3`,
+    written out on the nine floats as arguments: the same operations in the same order, so
+    the same bits as ``_torque3(k, q, qd, qd, qdd)`` (there W₁ = q̇₁ and W₂ = q̇₁ + q̇₂ are the
+    absolute rates ω₁, ω₂ themselves).  Without the calls, the constants' unpacking and the
+    tuple of nine that :func:`model3` returns, for the computed-torque law of Chap. 2."""
+    D11, D22, D33, D12, D13, D23, g1, g2, g3, f1, f2, f3 = k
+
+    def inverse(q1, q2, q3, v1, v2, v3, a1, a2, a3):
+        q23 = q2 + q3
+        c2, c3, c23 = cos(q2), cos(q3), cos(q23)
+        K12, K13, K23 = D12 * c2, D13 * c23, D23 * c3
+        M23 = K23 + D33
+        M22 = D22 + 2.0 * K23 + D33
+        M13 = K13 + M23
+        M12 = K12 + K13 + M22
+        M11 = D11 + 2.0 * K12 + 2.0 * K13 + M22
+        P12, P13, P23 = D12 * sin(q2), D13 * sin(q23), D23 * sin(q3)
+        w2 = v1 + v2
+        w3 = w2 + v3
+        x1, x2, x3 = v1 * v1, w2 * w2, w3 * w3
+        p2 = q1 + q2
+        t3 = P13 * x1 + P23 * x2 + g3 * cos(p2 + q3)
+        t23 = P12 * x1 - P23 * x3 + g2 * cos(p2) + t3
+        t123 = g1 * cos(q1) - P12 * x2 - P13 * x3 + t23
+        return [M11 * a1 + M12 * a2 + M13 * a3 + (t123 + f1 * v1),
+                M12 * a1 + M22 * a2 + M23 * a3 + (t23 + f2 * v2),
+                M13 * a1 + M23 * a2 + D33 * a3 + (t3 + f3 * v3)]
+
+    return inverse
 
 
 def _forward3(scalars: Callable, q, qd, tau) -> list:
