@@ -9,7 +9,13 @@ call of the arm's float forward dynamics (``unchecked_forward_dynamics``, best o
 20 000 calls), the cyclic collector's collections during the run with the law and their
 seconds (``gc.callbacks``), and the largest difference of q, q̇ and τ between the two trees' runs.
 
+With ``--instructions`` it instead counts, under valgrind's callgrind, the instructions of one
+such run (after a 0.2 s warm-up run of the same case in the same process; the block between
+two ``time.perf_counter`` calls, ``--dump-before=time_perf_counter``) in each tree: a figure
+that does not depend on the machine's load, where the seconds move by 1.5× between processes.
+
 Usage:  OPENBLAS_NUM_THREADS=1 python benchmarks/bench_loop.py --baseline DIR [--repeats 5]
+        OPENBLAS_NUM_THREADS=1 python benchmarks/bench_loop.py --baseline DIR --instructions
 """
 
 from __future__ import annotations
@@ -78,6 +84,38 @@ print(json.dumps(figures))
 """
 
 
+#: Run under callgrind: a short warm-up run, then one 5 s run between two perf_counter calls.
+COUNTED = """
+import dataclasses, sys, time
+import runtime
+import runtime.artifact
+from runtime.sim import run
+from synth.show import stored_cases
+
+runtime.artifact.MAX_SECONDS = 1e6          # the read's time limit is not for valgrind's pace
+art = runtime.read_artifact(sys.argv[1])
+plant, cases = stored_cases(art)
+scenario = dict(cases)["with_disturbance"]
+law = runtime.controller_from_artifact(art)
+run(law, plant, dataclasses.replace(scenario, duration=0.2, index_horizon=0.2))
+time.perf_counter()
+run(law, plant, scenario)
+time.perf_counter()
+"""
+
+
+def instructions(tree: Path, artifact: Path) -> float:
+    """Instructions of one 5 s run (:data:`COUNTED`) in ``tree``, under callgrind."""
+    env = {**os.environ, "PYTHONPATH": str(tree), "OPENBLAS_NUM_THREADS": "1"}
+    with tempfile.TemporaryDirectory() as out:
+        subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}/cg",
+                        "--dump-before=time_perf_counter", sys.executable, "-c", COUNTED,
+                        str(artifact)], cwd=tree, env=env, check=True, capture_output=True)
+        text = Path(out, "cg.2").read_text()
+    return next(int(line.split()[1]) for line in text.splitlines()
+                if line.startswith(("summary:", "totals:")))
+
+
 def child(tree: Path, artifact: Path, out: Path) -> dict:
     env = {**os.environ, "PYTHONPATH": str(tree), "OPENBLAS_NUM_THREADS": "1"}
     done = subprocess.run([sys.executable, "-c", CHILD, str(artifact), str(out)], cwd=tree, env=env,
@@ -89,9 +127,17 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--baseline", type=Path, required=True)
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--instructions", action="store_true",
+                        help="count one run's instructions under callgrind instead")
     args = parser.parse_args()
     artifact = ROOT / "artifacts" / "ch2_hinf.h5"
     trees = {"now": ROOT, "baseline": args.baseline.resolve()}
+    if args.instructions:
+        now, base = (instructions(tree, artifact) for tree in trees.values())
+        print("| one 5 s `ch2_hinf` run, callgrind | now | baseline | ratio |\n|---|---|---|---|")
+        print(f"| instructions (M) | {now / 1e6:.1f} | {base / 1e6:.1f} | {base / now:.2f} |")
+        print(f"| per sample of 5 001 (k) | {now / 5001e3:.1f} | {base / 5001e3:.1f} | {base / now:.2f} |")
+        return
     figures = {name: [] for name in trees}
     with tempfile.TemporaryDirectory() as tmp:
         for _ in range(args.repeats):

@@ -318,7 +318,7 @@ def _run(controller: Controller, robot, scenario: Scenario) -> Result:
             if control:
                 try:
                     if float_step is not None:
-                        command = _torque(*float_step(time, (q, qd, *reference.lists[k])), n, time, k,
+                        command = _torque(*float_step(time, (q, qd, *reference.row(k))), n, time, k,
                                           reports, guarded=True)
                         out = None
                     else:
@@ -404,23 +404,29 @@ def _uneventful_loop(float_step, hold: int, steps: int, times: list, reference, 
     general loop in the same order, without its per-sample event bookkeeping; returns its
     rows (q, q̇, the applied and commanded torques, the disturbance at each sample)."""
     step, motion, h = integrator
-    n, refs = len(q), reference.lists
+    n = len(q)
+    position, velocity, acceleration = reference.columns
     d0, dm, d1 = disturbance.tabulated(len(times))
     qs, qds, commands = [q], [qd], []
+    log_q, log_qd, log_command = qs.append, qds.append, commands.append
     command = None
     k = 0
     try:
         for k in range(steps + 1):
             if k % hold == 0:
-                command = _torque(*float_step(times[k], (q, qd, *refs[k])), n, times[k], k, reports,
-                                  guarded=True)
-            commands.append(command)
+                # the law's list of n floats and no status figures: the command as it is
+                # (``_torque`` with ``guarded``), without a call of ``_torque`` per sample
+                u, status = float_step(times[k], (q, qd, position[k], velocity[k], acceleration[k]))
+                command = u if type(u) is list and len(u) == n and not status else \
+                    _torque(u, status, n, times[k], k, reports, guarded=True)
+            log_command(command)
             if k == steps:
                 break
             q, qd, finite = step(motion, h, q, qd, command, d0[k], dm[k], d1[k])
             if not finite:
                 raise FloatingPointError(f"simulation diverged at t = {times[k]:.4f} s")
-            qs.append(q), qds.append(qd)
+            log_q(q)
+            log_qd(qd)
     except MeasurementError as exc:
         raise _refused(times[k], exc) from None
     return {"q": qs, "qd": qds, "tau": commands, "cmd": commands, "dist": d0}
@@ -511,16 +517,32 @@ def _held_dynamics(robot, held: np.ndarray) -> tuple[Callable, Callable]:
             lambda q, qd, tau: solve(q, qd, tau).holding.tolist())
 
 
+def _column_times(t: np.ndarray, n: int) -> np.ndarray:
+    """The times ``t`` repeated in n columns, (len(t), n), stored column after column: an
+    elementwise formula over per-joint constants of shape (n,) (the quintic reference, the
+    Gaussian-windowed sine) then runs every ufunc along the columns' len(t) entries, not
+    len(t) times along rows of n, and gives the same numbers (elementwise: the same floats,
+    only in another memory order), 2–6× faster than ``t[:, None]`` (docs/performance.md)."""
+    return np.asfortranarray(np.broadcast_to(t[:, None], (t.size, n)))
+
+
 class _ReferenceSamples:
     """The reference at the integration samples: a quintic tabulated once (its formula is
     elementwise, so the table equals the per-sample values exactly), any other per sample."""
 
     def __init__(self, reference, t: np.ndarray):
         self.reference, self.t = reference, t
-        self.table = reference(t[:, None]) if type(reference) is QuinticTrajectory else None
-        #: per sample, the tabulated (position, velocity, acceleration) as lists of floats
-        self.lists = None if self.table is None else tuple(zip(*(x.tolist() for x in self.table)))
+        self.table = reference(_column_times(t, reference.q0.size)) \
+            if type(reference) is QuinticTrajectory else None
+        #: the tabulated positions, velocities and accelerations, each a list of one list of
+        #: n floats per sample
+        self.columns = None if self.table is None else tuple(x.tolist() for x in self.table)
         self.rows: list[tuple] = []
+
+    def row(self, k: int) -> tuple[list, list, list]:
+        """The tabulated (position, velocity, acceleration) of sample ``k`` as lists of floats."""
+        position, velocity, acceleration = self.columns
+        return position[k], velocity[k], acceleration[k]
 
     def at(self, k: int) -> tuple:
         if self.table is not None:
@@ -532,8 +554,8 @@ class _ReferenceSamples:
 
     def tables(self) -> tuple[np.ndarray, np.ndarray]:
         """The reference positions and velocities of every sample taken, one row each."""
-        if self.table is not None:
-            return self.table[0], self.table[1]
+        if self.table is not None:       # in C order, as the loop's own logs
+            return np.ascontiguousarray(self.table[0]), np.ascontiguousarray(self.table[1])
         return np.array([r[0] for r in self.rows]), np.array([r[1] for r in self.rows])
 
 
@@ -549,7 +571,7 @@ class _DisturbanceSamples:
         self.zero = [0.0] * n
         self.table = None
         if type(disturbance) is GaussianSine and disturbance.amplitude.shape in ((1,), (n,)):
-            self.table = tuple(np.broadcast_to(disturbance(times[:, None]), (t.size, n)).tolist()
+            self.table = tuple(disturbance(_column_times(times, n)).tolist()
                                for times in (t, t + 0.5 * h, t + h))
 
     def tabulated(self, samples: int) -> tuple[list, list, list]:
