@@ -123,6 +123,8 @@ def ch2_pieces() -> dict:
         "advance_floats after a reset": lambda: (law.reset(), law.advance_floats(0.0, values)),
         "inverse dynamics (unchecked_inverse_dynamics)":
             lambda: law.robot.unchecked_inverse_dynamics(q, qd, qdd_ref),
+        "inverse dynamics on nine floats (unchecked_inverse_scalars)":
+            lambda: law.robot.unchecked_inverse_scalars(*q, *qd, *qdd_ref),
         "numpy: np.array of 18 floats": lambda: np.array(state),
         "numpy: 15 x 18 product": lambda: law._folded.dot(x),
         "numpy: tolist of 15": lambda: x[:15].tolist(),

@@ -291,7 +291,8 @@ class GuardedLaw:
         lists of floats of their lengths (the caller guarantees the types and lengths, as
         ``runtime.sim.run`` does for its own state): the time and every entry's finiteness
         are checked, and refused, as by :meth:`step`."""
-        return self._command(*self.output_floats(t, values))
+        u, status = self.output_floats(t, values)
+        return self._command(u, status)
 
     def output_floats(self, t: float, values: tuple[list, ...]) -> tuple[list | np.ndarray, dict]:
         """:meth:`step_floats` up to its :class:`Command`: the checked and committed step's
@@ -309,7 +310,8 @@ class GuardedLaw:
     def _advance_checked(self, t: float, m: Measurement | None, values) -> Command:
         """The law's step on a checked sample (``m``, or only its ``values`` for a law with
         ``float_inputs``) as a :class:`Command` (:meth:`_output_checked`)."""
-        return self._command(*self._output_checked(t, m, values))
+        u, status = self._output_checked(t, m, values)
+        return self._command(u, status)
 
     def _command(self, u, status: dict) -> Command:
         """The command of a checked step's u and status: u as an array, clipped to

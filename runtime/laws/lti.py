@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import struct
 from operator import add, sub
 
 import numpy as np
@@ -78,11 +79,14 @@ class ComputedTorqueLaw(GuardedLaw):
         self._inverse = getattr(nominal_robot, "unchecked_inverse_dynamics", None)
         self.float_inputs = self._inverse is not None     # the arm's float kernel serves
         # The 3-link arm's inverse dynamics on nine floats (bit for bit the list kernel's),
-        # and the product's output buffer (its floats are copied out by ``tolist`` at once).
+        # and the product's input and output buffers: the floats are packed into the one
+        # and read out of the other by ``struct`` (native doubles, numpy's float64 layout).
         self._inverse3 = getattr(nominal_robot, "unchecked_inverse_scalars", None) \
             if self.float_inputs and n == 3 else None
-        self._width = self._folded.shape[1]
-        self._product = np.empty(self._folded.shape[0])
+        rows, columns = self._folded.shape
+        self._input, self._product = np.empty(columns), np.empty(rows)
+        self._pack = struct.Struct(f"{columns}d").pack_into
+        self._unpack = struct.Struct(f"{rows}d").unpack_from
         self.commit(self.initial_state())
 
     def initial_state(self):
@@ -107,15 +111,15 @@ class ComputedTorqueLaw(GuardedLaw):
         the arm's inverse-dynamics kernel (``unchecked_inverse_dynamics``, Eq. 2.1; for three
         links its form on nine floats, ``unchecked_inverse_scalars``); x_K is carried as a
         list of floats (the product's first rows), so that nothing is converted twice.  The
-        product stays numpy's (``np.fromiter`` of the 18 floats, one BLAS matrix-vector
-        product into a buffer, ``tolist``): Python sums of its 69 non-zero terms would round
-        differently from BLAS's fused multiply-adds (see docs/performance.md)."""
+        product stays numpy's (the 18 floats packed into a buffer, one BLAS matrix-vector
+        product into another, its 15 floats unpacked): Python sums of its 69 non-zero terms
+        would round differently from BLAS's fused multiply-adds (docs/performance.md)."""
         inverse3 = self._inverse3
         if inverse3 is not None:                         # the 3-link arm, written out
             (q1, q2, q3), (w1, w2, w3), (r1, r2, r3), (v1, v2, v3), (a1, a2, a3) = values
-            *state, c1, c2, c3 = self._folded.dot(np.fromiter(self.outer.state + [
-                r1 - q1, r2 - q2, r3 - q3, v1 - w1, v2 - w2, v3 - w3], float, self._width),
-                self._product).tolist()
+            x = self._input
+            self._pack(x, 0, *self.outer.state, r1 - q1, r2 - q2, r3 - q3, v1 - w1, v2 - w2, v3 - w3)
+            *state, c1, c2, c3 = self._unpack(self._folded.dot(x, self._product))
             try:
                 u = inverse3(q1, q2, q3, w1, w2, w3, a1 + c1, a2 + c2, a3 + c3)
             except (ValueError, ArithmeticError):        # math refusing a non-finite value
