@@ -287,8 +287,8 @@ def _run(controller: Controller, robot, scenario: Scenario) -> Result:
     if float_step is not None and not watching and not plant.any_held and plant.all_actuated:
         scalars = getattr(robot, "unchecked_forward_scalars", None) if n == 3 else None
         fused = step if scalars is None else rk4_step3_scalars(scalars)
-        rows = _uneventful_loop(float_step, hold, steps, times, reference, disturbance,
-                                (fused, free_motion, h), q, qd, reports)
+        rows = _uneventful_loop(_float_step(controller, n, finite=reference.finite()), hold, steps,
+                                times, reference, disturbance, (fused, free_motion, h), q, qd, reports)
         marks.append((0, plant.codes, plant.braked.copy(), plant.mode, mode, False))
     else:
         for k in range(steps + 1):
@@ -402,7 +402,10 @@ def _uneventful_loop(float_step, hold: int, steps: int, times: list, reference, 
     brake, held joint, passive joint, noise or sensor fault, a tabulated reference and a
     float-input guarded law (``float_step``, :func:`_float_step`).  The same operations as the
     general loop in the same order, without its per-sample event bookkeeping; returns its
-    rows (q, q̇, the applied and commanded torques, the disturbance at each sample)."""
+    rows (q, q̇, the applied and commanded torques, the disturbance at each sample).  The
+    law receives q and q̇ only after the step's finiteness test (the initial state is the
+    reference's finite q0 at rest), so where the reference table is finite the law is
+    stepped by ``output_finite_floats`` (:func:`_float_step`)."""
     step, motion, h = integrator
     n = len(q)
     position, velocity, acceleration = reference.columns
@@ -432,7 +435,7 @@ def _uneventful_loop(float_step, hold: int, steps: int, times: list, reference, 
     return {"q": qs, "qd": qds, "tau": commands, "cmd": commands, "dist": d0}
 
 
-def _float_step(controller, n: int) -> Callable | None:
+def _float_step(controller, n: int, finite: bool = False) -> Callable | None:
     """``(t, values) -> (u, status)``, the controller's step on the loop's own lists of floats,
     where the loop may hand it those: a :class:`~runtime.laws.base.GuardedLaw` with
     ``float_inputs`` that reads exactly the joint fields (q, q̇, q^d, q̇^d, q̈^d, n each) and
@@ -440,7 +443,9 @@ def _float_step(controller, n: int) -> Callable | None:
     :class:`~runtime.laws.base.ExplicitPlantLaw` reads nothing else).  Its ``output_floats``
     without a torque limit (u as the law computed it, no Command built), else the u and
     status of its ``step_floats`` (the clipped command); None where the controller gets a
-    :class:`~runtime.laws.base.Measurement`."""
+    :class:`~runtime.laws.base.Measurement`.  ``finite``: the caller hands it only finite
+    entries (the event-free loop, :meth:`_ReferenceSamples.finite`), and a law without a
+    torque limit is stepped by ``output_finite_floats``, which does not sum them again."""
     cls = type(controller)
     if not (isinstance(controller, GuardedLaw) and controller.float_inputs
             and all(getattr(cls, name) is getattr(GuardedLaw, name) for name in _GUARDED_STEP)
@@ -449,7 +454,7 @@ def _float_step(controller, n: int) -> Callable | None:
             and controller.inputs == tuple((name, n) for name in JOINT_FIELDS)):
         return None
     if controller.torque_limit is None:
-        return controller.output_floats
+        return controller.output_finite_floats if finite else controller.output_floats
 
     def clipped(t: float, values: tuple) -> tuple:
         command = controller.step_floats(t, values)
@@ -459,8 +464,8 @@ def _float_step(controller, n: int) -> Callable | None:
 
 
 #: The methods of GuardedLaw's checked step, which a law on the float path must not override.
-_GUARDED_STEP = ("step", "step_floats", "output_floats", "_advance_checked", "_output_checked",
-                 "_command")
+_GUARDED_STEP = ("step", "step_floats", "output_floats", "output_finite_floats", "_advance_checked",
+                 "_output_checked", "_command")
 
 
 def _table(rows: list, n: int) -> np.ndarray:
@@ -538,6 +543,10 @@ class _ReferenceSamples:
         #: n floats per sample
         self.columns = None if self.table is None else tuple(x.tolist() for x in self.table)
         self.rows: list[tuple] = []
+
+    def finite(self) -> bool:
+        """Whether every tabulated entry is finite (False for a reference not tabulated)."""
+        return self.table is not None and all(bool(np.isfinite(x).all()) for x in self.table)
 
     def row(self, k: int) -> tuple[list, list, list]:
         """The tabulated (position, velocity, acceleration) of sample ``k`` as lists of floats."""

@@ -307,6 +307,18 @@ class GuardedLaw:
             refuse_non_finite(self._names, tuple(map(np.array, values)), "")
         return self._output_checked(t, None, values)
 
+    def output_finite_floats(self, t: float, values: tuple[list, ...]) -> tuple[list | np.ndarray, dict]:
+        """:meth:`output_floats` on fields whose every entry the caller has checked finite,
+        as it has checked their types and lengths: the time, the law's arithmetic and what it
+        gives are checked, and refused, as by :meth:`output_floats`; the entries are not
+        summed again.  For ``runtime.sim.run``'s event-free loop, whose q and q̇ come from
+        its integrator's finiteness test (a non-finite state ends the run before the next
+        sample) and whose reference rows from a table it has checked finite once."""
+        if type(t) is not float or not _isfinite(t) or (self.stateful and not (
+                (t > self._previous_t) if self._previous_t is not None else t >= 0)):
+            t = checked_time(t, self.stateful, self._previous_t)
+        return self._output_checked(t, None, values)
+
     def _advance_checked(self, t: float, m: Measurement | None, values) -> Command:
         """The law's step on a checked sample (``m``, or only its ``values`` for a law with
         ``float_inputs``) as a :class:`Command` (:meth:`_output_checked`)."""

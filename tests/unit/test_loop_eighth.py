@@ -106,3 +106,33 @@ def test_an_overflowing_sample_is_refused_with_the_state_unchanged(field, value)
         law.output_floats(law.dt, tuple(values.values()))
     assert law.outer.state == state and law._previous_t == 0.0
     assert all(map(math.isfinite, law.output_floats(law.dt, tuple([0.0] * 3 for _ in range(5)))[0]))
+
+
+def test_output_finite_floats_equals_output_floats_and_checks_the_time():
+    law, other = chapter2_law(), chapter2_law()
+    rng = np.random.default_rng(4)
+    for k in range(50):
+        values = tuple((0.3 * rng.standard_normal((5, 3))).tolist())
+        assert law.output_finite_floats(k * law.dt, values) == other.output_floats(k * law.dt, values)
+        assert law.outer.state == other.outer.state
+    for t in (law.dt, math.nan, -1.0):                  # not after the previous sample, not finite
+        with pytest.raises(MeasurementError) as finite:
+            law.output_finite_floats(t, values)
+        with pytest.raises(MeasurementError) as checked:
+            other.output_floats(t, values)
+        assert str(finite.value) == str(checked.value)
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_a_reference_that_overflows_is_refused_by_the_law_in_the_event_free_loop():
+    """q_f − q_0 overflows to −inf: the table is not finite, the law is stepped with its check
+    of the entries (``output_floats``) and refuses the first sample naming q_ref[0]."""
+    import dataclasses
+    from runtime.sim import run
+    from synth.show import stored_cases
+    art = runtime.read_artifact(ARTIFACTS / "ch2_hinf.h5")
+    plant, cases = stored_cases(art)
+    scenario = dataclasses.replace(dict(cases)["with_disturbance"], duration=0.05, index_horizon=0.05,
+                                   reference=QuinticTrajectory([1e308] * 3, [-1e308] * 3, [1.0] * 3))
+    with pytest.raises(FloatingPointError, match=r"refused the sample at t = 0\.0000 s: q_ref\[0\] is nan"):
+        run(runtime.controller_from_artifact(art), plant, scenario)
