@@ -235,3 +235,16 @@ def _previous_neural_advance(law, m):
     phi = -law.Z_inv @ law.layers.transpose_output(zeta, linear[3 * n:])
     rate = projection(theta, phi, law.M_theta, law.delta)
     return Advance(torque, clip_to_ball(theta + law.dt * rate, law.M_theta + law.delta))
+
+
+def previous_float_advance(law: ComputedTorqueLaw, values) -> Advance:
+    """The Chapter 2 law's 3-link float step as it was at 866b92c (before the eighth pass):
+    ``np.array`` of the 18 floats, one product, ``tolist``, and the arm's list kernel
+    ``unchecked_inverse_dynamics``; reads ``law``'s matrices and state, changes nothing."""
+    (q1, q2, q3), (w1, w2, w3), (r1, r2, r3), (v1, v2, v3), (a1, a2, a3) = values
+    ns = law._states
+    stacked = law._folded.dot(np.array(law.outer.state + [
+        r1 - q1, r2 - q2, r3 - q3, v1 - w1, v2 - w2, v3 - w3])).tolist()
+    c1, c2, c3 = stacked[ns:]
+    return Advance(law.robot.unchecked_inverse_dynamics(values[0], values[1], [a1 + c1, a2 + c2, a3 + c3]),
+                   stacked[:ns])

@@ -136,3 +136,19 @@ def test_a_reference_that_overflows_is_refused_by_the_law_in_the_event_free_loop
                                    reference=QuinticTrajectory([1e308] * 3, [-1e308] * 3, [1.0] * 3))
     with pytest.raises(FloatingPointError, match=r"refused the sample at t = 0\.0000 s: q_ref\[0\] is nan"):
         run(runtime.controller_from_artifact(art), plant, scenario)
+
+
+def test_the_float_step_equals_the_previous_float_step_bit_for_bit():
+    """Against the law's float step at 866b92c (``previous_sim.previous_float_advance``): the
+    packed buffers, the product into a buffer and the nine-float inverse dynamics give the
+    same bits, torque and next state, over a closed-loop-like sequence of samples."""
+    import sys
+    sys.path.insert(0, str(ARTIFACTS.parent / "benchmarks"))
+    from previous_sim import previous_float_advance
+    law = chapter2_law()
+    rng = np.random.default_rng(7)
+    for k in range(300):
+        values = tuple((rng.choice([1e-3, 1.0, 30.0]) * rng.standard_normal((5, 3))).tolist())
+        want = previous_float_advance(law, values)
+        u, _ = law.output_floats(k * law.dt, values)
+        assert u == want.u and law.outer.state == want.state
