@@ -116,10 +116,15 @@ def ch2_pieces() -> dict:
         law.reset()                    # the outer loop's state back to 0 (cheap, counted)
         return law.output_floats(next(times) * law.dt, values)
 
+    def output_finite_floats():
+        law.reset()
+        return law.output_finite_floats(next(times) * law.dt, values)
+
     return {
         "empty function call": lambda: None,
-        "reset (counted in the two entries below)": law.reset,
+        "reset (counted in the three entries below)": law.reset,
         "output_floats after a reset": output_floats,
+        "output_finite_floats after a reset (the event-free loop's entry)": output_finite_floats,
         "advance_floats after a reset": lambda: (law.reset(), law.advance_floats(0.0, values)),
         "inverse dynamics (unchecked_inverse_dynamics)":
             lambda: law.robot.unchecked_inverse_dynamics(q, qd, qdd_ref),
@@ -183,6 +188,8 @@ def pieces() -> dict:
 
 def child_pieces(name: str, steps: int) -> None:
     """The timed blocks of :func:`pieces` or :func:`neural_pieces` (run under valgrind)."""
+    import runtime.artifact
+    runtime.artifact.MAX_SECONDS = 1e6        # the read's time limit is not for valgrind's pace
     table = {"ch4_neural": neural_pieces, "ch2_hinf": ch2_pieces}.get(name, pieces)()
     for name, call in table.items():
         for _ in range(20):
