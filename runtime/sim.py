@@ -231,10 +231,12 @@ def run(controller: Controller, robot, scenario: Scenario) -> Result:
     by its ``unchecked_holding_torque``, else ``constrained_dynamics``; a reference or
     disturbance of a known closed form is sampled for the whole run in one vectorized call.
     A guarded law with float inputs that reads only the joint fields is stepped through its
-    ``step_floats`` on the loop's own lists (the same checks, no Measurement per sample), and
-    a run in which nothing can happen (no fault, mode process, brake, held or passive joint,
-    noise or sensor fault) takes :func:`_uneventful_loop`, the same operations without the
-    per-sample event bookkeeping; there a 3-link model with a kernel on nine floats
+    ``output_floats`` (``step_floats`` with a torque limit) on the loop's own lists (the same
+    checks, no Measurement per sample), and a run in which nothing can happen (no fault,
+    mode process, brake, held or passive joint, noise or sensor fault) takes
+    :func:`_uneventful_loop`, the same operations without the per-sample event bookkeeping
+    (there, with a finite reference table, through ``output_finite_floats``: its entries are
+    checked finite once per run and the state by the integrator); there a 3-link model with a kernel on nine floats
     (``unchecked_forward_scalars``) is stepped by ``runtime.integration.rk4_step3_scalars``,
     the same operations again without a sequence built per stage.  The cyclic garbage
     collector is held off during the run (``runtime.sim_collector``).
