@@ -231,10 +231,12 @@ def run(controller: Controller, robot, scenario: Scenario) -> Result:
     by its ``unchecked_holding_torque``, else ``constrained_dynamics``; a reference or
     disturbance of a known closed form is sampled for the whole run in one vectorized call.
     A guarded law with float inputs that reads only the joint fields is stepped through its
-    ``step_floats`` on the loop's own lists (the same checks, no Measurement per sample), and
-    a run in which nothing can happen (no fault, mode process, brake, held or passive joint,
-    noise or sensor fault) takes :func:`_uneventful_loop`, the same operations without the
-    per-sample event bookkeeping; there a 3-link model with a kernel on nine floats
+    ``output_floats`` (``step_floats`` with a torque limit) on the loop's own lists (the same
+    checks, no Measurement per sample), and a run in which nothing can happen (no fault,
+    mode process, brake, held or passive joint, noise or sensor fault) takes
+    :func:`_uneventful_loop`, the same operations without the per-sample event bookkeeping
+    (there, with a finite reference table, through ``output_finite_floats``: its entries are
+    checked finite once per run and the state by the integrator); there a 3-link model with a kernel on nine floats
     (``unchecked_forward_scalars``) is stepped by ``runtime.integration.rk4_step3_scalars``,
     the same operations again without a sequence built per stage.  The cyclic garbage
     collector is held off during the run (``runtime.sim_collector``).
@@ -287,8 +289,8 @@ def _run(controller: Controller, robot, scenario: Scenario) -> Result:
     if float_step is not None and not watching and not plant.any_held and plant.all_actuated:
         scalars = getattr(robot, "unchecked_forward_scalars", None) if n == 3 else None
         fused = step if scalars is None else rk4_step3_scalars(scalars)
-        rows = _uneventful_loop(float_step, hold, steps, times, reference, disturbance,
-                                (fused, free_motion, h), q, qd, reports)
+        rows = _uneventful_loop(_float_step(controller, n, finite=reference.finite()), hold, steps,
+                                times, reference, disturbance, (fused, free_motion, h), q, qd, reports)
         marks.append((0, plant.codes, plant.braked.copy(), plant.mode, mode, False))
     else:
         for k in range(steps + 1):
@@ -318,7 +320,7 @@ def _run(controller: Controller, robot, scenario: Scenario) -> Result:
             if control:
                 try:
                     if float_step is not None:
-                        command = _torque(*float_step(time, (q, qd, *reference.lists[k])), n, time, k,
+                        command = _torque(*float_step(time, (q, qd, *reference.row(k))), n, time, k,
                                           reports, guarded=True)
                         out = None
                     else:
@@ -402,31 +404,40 @@ def _uneventful_loop(float_step, hold: int, steps: int, times: list, reference, 
     brake, held joint, passive joint, noise or sensor fault, a tabulated reference and a
     float-input guarded law (``float_step``, :func:`_float_step`).  The same operations as the
     general loop in the same order, without its per-sample event bookkeeping; returns its
-    rows (q, q̇, the applied and commanded torques, the disturbance at each sample)."""
+    rows (q, q̇, the applied and commanded torques, the disturbance at each sample).  The
+    law receives q and q̇ only after the step's finiteness test (the initial state is the
+    reference's finite q0 at rest), so where the reference table is finite the law is
+    stepped by ``output_finite_floats`` (:func:`_float_step`)."""
     step, motion, h = integrator
-    n, refs = len(q), reference.lists
+    n = len(q)
+    position, velocity, acceleration = reference.columns
     d0, dm, d1 = disturbance.tabulated(len(times))
     qs, qds, commands = [q], [qd], []
+    log_q, log_qd, log_command = qs.append, qds.append, commands.append
     command = None
     k = 0
     try:
         for k in range(steps + 1):
             if k % hold == 0:
-                command = _torque(*float_step(times[k], (q, qd, *refs[k])), n, times[k], k, reports,
-                                  guarded=True)
-            commands.append(command)
+                # the law's list of n floats and no status figures: the command as it is
+                # (``_torque`` with ``guarded``), without a call of ``_torque`` per sample
+                u, status = float_step(times[k], (q, qd, position[k], velocity[k], acceleration[k]))
+                command = u if type(u) is list and len(u) == n and not status else \
+                    _torque(u, status, n, times[k], k, reports, guarded=True)
+            log_command(command)
             if k == steps:
                 break
             q, qd, finite = step(motion, h, q, qd, command, d0[k], dm[k], d1[k])
             if not finite:
                 raise FloatingPointError(f"simulation diverged at t = {times[k]:.4f} s")
-            qs.append(q), qds.append(qd)
+            log_q(q)
+            log_qd(qd)
     except MeasurementError as exc:
         raise _refused(times[k], exc) from None
     return {"q": qs, "qd": qds, "tau": commands, "cmd": commands, "dist": d0}
 
 
-def _float_step(controller, n: int) -> Callable | None:
+def _float_step(controller, n: int, finite: bool = False) -> Callable | None:
     """``(t, values) -> (u, status)``, the controller's step on the loop's own lists of floats,
     where the loop may hand it those: a :class:`~runtime.laws.base.GuardedLaw` with
     ``float_inputs`` that reads exactly the joint fields (q, q̇, q^d, q̇^d, q̈^d, n each) and
@@ -434,7 +445,9 @@ def _float_step(controller, n: int) -> Callable | None:
     :class:`~runtime.laws.base.ExplicitPlantLaw` reads nothing else).  Its ``output_floats``
     without a torque limit (u as the law computed it, no Command built), else the u and
     status of its ``step_floats`` (the clipped command); None where the controller gets a
-    :class:`~runtime.laws.base.Measurement`."""
+    :class:`~runtime.laws.base.Measurement`.  ``finite``: the caller hands it only finite
+    entries (the event-free loop, :meth:`_ReferenceSamples.finite`), and a law without a
+    torque limit is stepped by ``output_finite_floats``, which does not sum them again."""
     cls = type(controller)
     if not (isinstance(controller, GuardedLaw) and controller.float_inputs
             and all(getattr(cls, name) is getattr(GuardedLaw, name) for name in _GUARDED_STEP)
@@ -443,7 +456,7 @@ def _float_step(controller, n: int) -> Callable | None:
             and controller.inputs == tuple((name, n) for name in JOINT_FIELDS)):
         return None
     if controller.torque_limit is None:
-        return controller.output_floats
+        return controller.output_finite_floats if finite else controller.output_floats
 
     def clipped(t: float, values: tuple) -> tuple:
         command = controller.step_floats(t, values)
@@ -453,8 +466,8 @@ def _float_step(controller, n: int) -> Callable | None:
 
 
 #: The methods of GuardedLaw's checked step, which a law on the float path must not override.
-_GUARDED_STEP = ("step", "step_floats", "output_floats", "_advance_checked", "_output_checked",
-                 "_command")
+_GUARDED_STEP = ("step", "step_floats", "output_floats", "output_finite_floats", "_advance_checked",
+                 "_output_checked", "_command")
 
 
 def _table(rows: list, n: int) -> np.ndarray:
@@ -511,16 +524,36 @@ def _held_dynamics(robot, held: np.ndarray) -> tuple[Callable, Callable]:
             lambda q, qd, tau: solve(q, qd, tau).holding.tolist())
 
 
+def _column_times(t: np.ndarray, n: int) -> np.ndarray:
+    """The times ``t`` repeated in n columns, (len(t), n), stored column after column: an
+    elementwise formula over per-joint constants of shape (n,) (the quintic reference, the
+    Gaussian-windowed sine) then runs every ufunc along the columns' len(t) entries, not
+    len(t) times along rows of n, and gives the same numbers (elementwise: the same floats,
+    only in another memory order), 2–6× faster than ``t[:, None]`` (docs/performance.md)."""
+    return np.asfortranarray(np.broadcast_to(t[:, None], (t.size, n)))
+
+
 class _ReferenceSamples:
     """The reference at the integration samples: a quintic tabulated once (its formula is
     elementwise, so the table equals the per-sample values exactly), any other per sample."""
 
     def __init__(self, reference, t: np.ndarray):
         self.reference, self.t = reference, t
-        self.table = reference(t[:, None]) if type(reference) is QuinticTrajectory else None
-        #: per sample, the tabulated (position, velocity, acceleration) as lists of floats
-        self.lists = None if self.table is None else tuple(zip(*(x.tolist() for x in self.table)))
+        self.table = reference(_column_times(t, reference.q0.size)) \
+            if type(reference) is QuinticTrajectory else None
+        #: the tabulated positions, velocities and accelerations, each a list of one list of
+        #: n floats per sample
+        self.columns = None if self.table is None else tuple(x.tolist() for x in self.table)
         self.rows: list[tuple] = []
+
+    def finite(self) -> bool:
+        """Whether every tabulated entry is finite (False for a reference not tabulated)."""
+        return self.table is not None and all(bool(np.isfinite(x).all()) for x in self.table)
+
+    def row(self, k: int) -> tuple[list, list, list]:
+        """The tabulated (position, velocity, acceleration) of sample ``k`` as lists of floats."""
+        position, velocity, acceleration = self.columns
+        return position[k], velocity[k], acceleration[k]
 
     def at(self, k: int) -> tuple:
         if self.table is not None:
@@ -532,8 +565,8 @@ class _ReferenceSamples:
 
     def tables(self) -> tuple[np.ndarray, np.ndarray]:
         """The reference positions and velocities of every sample taken, one row each."""
-        if self.table is not None:
-            return self.table[0], self.table[1]
+        if self.table is not None:       # in C order, as the loop's own logs
+            return np.ascontiguousarray(self.table[0]), np.ascontiguousarray(self.table[1])
         return np.array([r[0] for r in self.rows]), np.array([r[1] for r in self.rows])
 
 
@@ -549,7 +582,7 @@ class _DisturbanceSamples:
         self.zero = [0.0] * n
         self.table = None
         if type(disturbance) is GaussianSine and disturbance.amplitude.shape in ((1,), (n,)):
-            self.table = tuple(np.broadcast_to(disturbance(times[:, None]), (t.size, n)).tolist()
+            self.table = tuple(disturbance(_column_times(times, n)).tolist()
                                for times in (t, t + 0.5 * h, t + h))
 
     def tabulated(self, samples: int) -> tuple[list, list, list]:

@@ -291,7 +291,8 @@ class GuardedLaw:
         lists of floats of their lengths (the caller guarantees the types and lengths, as
         ``runtime.sim.run`` does for its own state): the time and every entry's finiteness
         are checked, and refused, as by :meth:`step`."""
-        return self._command(*self.output_floats(t, values))
+        u, status = self.output_floats(t, values)
+        return self._command(u, status)
 
     def output_floats(self, t: float, values: tuple[list, ...]) -> tuple[list | np.ndarray, dict]:
         """:meth:`step_floats` up to its :class:`Command`: the checked and committed step's
@@ -306,10 +307,23 @@ class GuardedLaw:
             refuse_non_finite(self._names, tuple(map(np.array, values)), "")
         return self._output_checked(t, None, values)
 
+    def output_finite_floats(self, t: float, values: tuple[list, ...]) -> tuple[list | np.ndarray, dict]:
+        """:meth:`output_floats` on fields whose every entry the caller has checked finite,
+        as it has checked their types and lengths: the time, the law's arithmetic and what it
+        gives are checked, and refused, as by :meth:`output_floats`; the entries are not
+        summed again.  For ``runtime.sim.run``'s event-free loop, whose q and q̇ come from
+        its integrator's finiteness test (a non-finite state ends the run before the next
+        sample) and whose reference rows from a table it has checked finite once."""
+        if type(t) is not float or not _isfinite(t) or (self.stateful and not (
+                (t > self._previous_t) if self._previous_t is not None else t >= 0)):
+            t = checked_time(t, self.stateful, self._previous_t)
+        return self._output_checked(t, None, values)
+
     def _advance_checked(self, t: float, m: Measurement | None, values) -> Command:
         """The law's step on a checked sample (``m``, or only its ``values`` for a law with
         ``float_inputs``) as a :class:`Command` (:meth:`_output_checked`)."""
-        return self._command(*self._output_checked(t, m, values))
+        u, status = self._output_checked(t, m, values)
+        return self._command(u, status)
 
     def _command(self, u, status: dict) -> Command:
         """The command of a checked step's u and status: u as an array, clipped to
@@ -331,7 +345,9 @@ class GuardedLaw:
             raise MeasurementError(f"the law's arithmetic failed on this sample: {exc}") from None
         u, state = out.u, out.state
         if type(u) is list and (state is None or type(state) is list):
-            finite = _isfinite(sum(u) if state is None else sum(u) + sum(state)) or (
+            # one sum over both lists (the state's from the torque's total): finite only if
+            # every term is, and only when it is not are the lists looked at entry by entry
+            finite = _isfinite(sum(u) if state is None else sum(state, sum(u))) or (
                 finite_floats(u) and (state is None or finite_floats(state)))
         else:
             finite = all_finite(u) and (state is None or all_finite(state))
