@@ -2,8 +2,8 @@
 # AAA-APA (the LMIs of Sect. 6.4.3 with the exactly known P), the model, PD gains, alpha, beta
 # and P of ch6_apa_h2; Fig. 6.9, Table 6.5.  The book's gamma = 10 is below the smallest
 # H-infinity level of this model (37.18, see ch6_apa_hinf), so gamma = 40 here.  The LMIs are
-# solved in balanced units (synth.solvers.mjls_lmi.scaled_model) by Clarabel, 30 s; the
-# structured interior point did not finish in 10 min on them.
+# solved in balanced units (synth.solvers.mjls_lmi.scaled_model) by Clarabel with its chordal
+# decomposition, about 10 s; the structured interior point did not finish in 10 min on them.
 kind: mjls_mixed
 name: ch6_apa_mixed
 description: AAA-APA mixed H2/H-infinity Markovian control of the UARM, fault of joint 2 at 2.5 s, Sect. 6.6.2
