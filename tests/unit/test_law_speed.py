@@ -237,6 +237,20 @@ def plain_neural(law, ms):
     return np.array(out), theta
 
 
+def _stepped_from_reset(law, ms, entry):
+    """The commands of ``law`` from a reset over ``ms`` with the joint errors scaled by 10
+    (large enough for the estimate to move), through ``step`` or ``step_floats``."""
+    for m in ms:
+        m.q[:] *= 10
+        m.qd[:] *= 10
+    law.reset()
+    if entry == "step":
+        return np.array([law.step(k * law.dt, m).u for k, m in enumerate(ms)])
+    return np.array([law.step_floats(k * law.dt, tuple(getattr(m, f).tolist()
+                                                        for f in JOINT_FIELDS)).u
+                     for k, m in enumerate(ms)])
+
+
 @pytest.mark.parametrize("name, plain, attribute", [
     ("ch4_adaptive", plain_adaptive, "theta_hat"), ("ch4_neural", plain_neural, "theta")])
 @pytest.mark.parametrize("entry", ["step", "step_floats"])
@@ -248,16 +262,7 @@ def test_adaptive_laws_equal_their_formulas(name, plain, attribute, entry):
     assert law.float_inputs
     law.M_theta, law.delta = 2e-9, 1e-9
     ms = samples(3, 300, seed=11)
-    for m in ms:                              # errors large enough for the estimate to move
-        m.q[:] *= 10
-        m.qd[:] *= 10
-    law.reset()
-    if entry == "step":
-        got = np.array([law.step(k * law.dt, m).u for k, m in enumerate(ms)])
-    else:
-        got = np.array([law.step_floats(k * law.dt, tuple(getattr(m, f).tolist() for f in
-                                                              JOINT_FIELDS)).u
-                        for k, m in enumerate(ms)])
+    got = _stepped_from_reset(law, ms, entry)
     want, theta = plain(law, ms)
     assert np.abs(got - want).max() <= 1e-12 * np.abs(want).max()
     estimate = getattr(law, attribute)
@@ -357,16 +362,7 @@ def test_neural_written_paths_equal_their_formula(variant, entry):
     law = _neural_variant(layers, T0, R)
     assert law._written and law._book == (variant == "book")
     ms = samples(3, 300, seed=29)
-    for m in ms:
-        m.q[:] *= 10
-        m.qd[:] *= 10
-    law.reset()
-    if entry == "step":
-        got = np.array([law.step(k * law.dt, m).u for k, m in enumerate(ms)])
-    else:
-        got = np.array([law.step_floats(k * law.dt, tuple(getattr(m, f).tolist() for f in
-                                                              JOINT_FIELDS)).u
-                        for k, m in enumerate(ms)])
+    got = _stepped_from_reset(law, ms, entry)
     want, theta = plain_neural(law, ms)
     assert np.abs(got - want).max() <= 1e-12 * np.abs(want).max()
     assert np.abs(law.theta - theta).max() <= 1e-12 * np.abs(theta).max()
