@@ -50,8 +50,8 @@ def _general_step(n: int) -> Callable:
         c = f([q[i] + half * V[i] for i in r], W, tm)
         U = [qd[i] + h * c[i] for i in r]
         e = f([q[i] + h * W[i] for i in r], U, [u[i] + d1[i] for i in r])
-        qn = [q[i] + sixth * (qd[i] + 2 * V[i] + 2 * W[i] + U[i]) for i in r]
-        vn = [qd[i] + sixth * (a[i] + 2 * b[i] + 2 * c[i] + e[i]) for i in r]
+        qn = [q[i] + sixth * (qd[i] + 2.0 * V[i] + 2.0 * W[i] + U[i]) for i in r]
+        vn = [qd[i] + sixth * (a[i] + 2.0 * b[i] + 2.0 * c[i] + e[i]) for i in r]
         return qn, vn, all(math.isfinite(x) for x in qn) and all(math.isfinite(x) for x in vn)
 
     return step
@@ -76,10 +76,10 @@ def _step3(f, h, q, qd, u, d0, dm, d1):
     U1, U2, U3 = v1 + h * c1, v2 + h * c2, v3 + h * c3
     e1, e2, e3 = f((q1 + h * W1, q2 + h * W2, q3 + h * W3), (U1, U2, U3),
                    (u1 + d1[0], u2 + d1[1], u3 + d1[2]))
-    qn = [q1 + sixth * (v1 + 2 * V1 + 2 * W1 + U1), q2 + sixth * (v2 + 2 * V2 + 2 * W2 + U2),
-          q3 + sixth * (v3 + 2 * V3 + 2 * W3 + U3)]
-    vn = [v1 + sixth * (a1 + 2 * b1 + 2 * c1 + e1), v2 + sixth * (a2 + 2 * b2 + 2 * c2 + e2),
-          v3 + sixth * (a3 + 2 * b3 + 2 * c3 + e3)]
+    qn = [q1 + sixth * (v1 + 2.0 * V1 + 2.0 * W1 + U1), q2 + sixth * (v2 + 2.0 * V2 + 2.0 * W2 + U2),
+          q3 + sixth * (v3 + 2.0 * V3 + 2.0 * W3 + U3)]
+    vn = [v1 + sixth * (a1 + 2.0 * b1 + 2.0 * c1 + e1), v2 + sixth * (a2 + 2.0 * b2 + 2.0 * c2 + e2),
+          v3 + sixth * (a3 + 2.0 * b3 + 2.0 * c3 + e3)]
     x1, x2, x3 = qn
     y1, y2, y3 = vn
     return qn, vn, 0.0 * x1 + 0.0 * x2 + 0.0 * x3 + 0.0 * y1 + 0.0 * y2 + 0.0 * y3 == 0.0
@@ -112,10 +112,10 @@ def rk4_step3_scalars(forward: Callable) -> Callable:
                                  u1 + d1[0], u2 + d1[1], u3 + d1[2])
         except (ValueError, ArithmeticError):
             return _step3(fallback, h, q, qd, u, d0, dm, d1)
-        x1, x2, x3 = q1 + sixth * (v1 + 2 * V1 + 2 * W1 + U1), q2 + sixth * (v2 + 2 * V2 + 2 * W2 + U2), \
-            q3 + sixth * (v3 + 2 * V3 + 2 * W3 + U3)
-        y1, y2, y3 = v1 + sixth * (a1 + 2 * b1 + 2 * c1 + e1), v2 + sixth * (a2 + 2 * b2 + 2 * c2 + e2), \
-            v3 + sixth * (a3 + 2 * b3 + 2 * c3 + e3)
+        x1, x2, x3 = q1 + sixth * (v1 + 2.0 * V1 + 2.0 * W1 + U1), q2 + sixth * (v2 + 2.0 * V2 + 2.0 * W2 + U2), \
+            q3 + sixth * (v3 + 2.0 * V3 + 2.0 * W3 + U3)
+        y1, y2, y3 = v1 + sixth * (a1 + 2.0 * b1 + 2.0 * c1 + e1), v2 + sixth * (a2 + 2.0 * b2 + 2.0 * c2 + e2), \
+            v3 + sixth * (a3 + 2.0 * b3 + 2.0 * c3 + e3)
         return [x1, x2, x3], [y1, y2, y3], \
             0.0 * x1 + 0.0 * x2 + 0.0 * x3 + 0.0 * y1 + 0.0 * y2 + 0.0 * y3 == 0.0
 

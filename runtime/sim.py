@@ -363,7 +363,7 @@ def _run(controller: Controller, robot, scenario: Scenario) -> Result:
     tau = _table(rows["tau"], n)
     commanded = tau.copy() if rows["cmd"] is rows["tau"] else _table(rows["cmd"], n)
     result = Result(t, _table(rows["q"], n), _table(rows["qd"], n), q_ref, qd_ref,
-                    tau, commanded, _table(rows["dist"], n),
+                    tau, commanded, disturbance.log(rows["dist"], n),
                     {**logs, "holding_torque": holding_log, **_status_logs(reports, steps + 1)},
                     tuple(plant.events))
     indexes = {name: INDEXES[name](result, scenario.index_horizon) for name in scenario.indexes}
@@ -581,9 +581,12 @@ class _DisturbanceSamples:
         self.disturbance, self.t, self.h, self.n = disturbance, t, h, n
         self.zero = [0.0] * n
         self.table = None
+        #: the stage-start samples as one (len(t), n) array, where tabulated
+        self.start = None
         if type(disturbance) is GaussianSine and disturbance.amplitude.shape in ((1,), (n,)):
-            self.table = tuple(disturbance(_column_times(times, n)).tolist()
-                               for times in (t, t + 0.5 * h, t + h))
+            stages = [disturbance(_column_times(times, n)) for times in (t, t + 0.5 * h, t + h)]
+            self.table = tuple(x.tolist() for x in stages)
+            self.start = np.ascontiguousarray(stages[0])
 
     def tabulated(self, samples: int) -> tuple[list, list, list]:
         """The three stage tables (``samples`` rows each; zero rows without a disturbance)."""
@@ -593,6 +596,14 @@ class _DisturbanceSamples:
             zeros = [self.zero] * samples
             return zeros, zeros, zeros
         return tuple(map(list, zip(*map(self.at, range(samples)))))
+
+    def log(self, rows: list, n: int) -> np.ndarray:
+        """The logged stage-start ``rows`` of every sample as one array: the tabulated array
+        itself (the same floats as its rows, without converting them back), else
+        :func:`_table`."""
+        if self.start is not None and len(rows) == len(self.start):
+            return self.start
+        return _table(rows, n)
 
     def at(self, k: int) -> tuple[list, list, list]:
         if self.table is not None:
