@@ -288,7 +288,8 @@ def _run(controller: Controller, robot, scenario: Scenario) -> Result:
     watching = plant.watching
     if float_step is not None and not watching and not plant.any_held and plant.all_actuated:
         scalars = getattr(robot, "unchecked_forward_scalars", None) if n == 3 else None
-        fused = step if scalars is None else rk4_step3_scalars(scalars)
+        inline = getattr(robot, "unchecked_rk4_step3", None) if scalars is not None else None
+        fused = step if scalars is None else inline or rk4_step3_scalars(scalars)
         rows = _uneventful_loop(_float_step(controller, n, finite=reference.finite()), hold, steps,
                                 times, reference, disturbance, (fused, free_motion, h), q, qd, reports)
         marks.append((0, plant.codes, plant.braked.copy(), plant.mode, mode, False))

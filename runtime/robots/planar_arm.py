@@ -444,6 +444,14 @@ class PlanarArm:
         return self._kernels.forward_scalars
 
     @property
+    def unchecked_rk4_step3(self):
+        """For three links, ``step(fallback, h, q, qd, u, d0, d_half, d1) -> (q⁺, q̇⁺, finite)``:
+        ``runtime.integration.rk4_step3_scalars(self.unchecked_forward_scalars)`` with the
+        kernel written into its four stages, bit for bit
+        (``runtime.robots.planar_kernels.rk4_forward3``); None for other n."""
+        return self._kernels.rk4_step
+
+    @property
     def unchecked_inverse_scalars(self):
         """For three links, :meth:`unchecked_inverse_dynamics`'s kernel on nine floats as
         arguments, ``(q1, q2, q3, v1, v2, v3, a1, a2, a3) -> [τ1, τ2, τ3]``, bit for bit

@@ -34,6 +34,8 @@ from dataclasses import dataclass
 from functools import partial
 from typing import Callable, NamedTuple
 
+from runtime.integration import rk4_step
+
 
 @dataclass(frozen=True)
 class Kernels:
@@ -55,12 +57,17 @@ class Kernels:
         For three links, ``inverse_scalars(q1, q2, q3, v1, v2, v3, a1, a2, a3) -> [τ1, τ2, τ3]``:
         ``torque(q, qd, qd, qdd)`` on the nine floats as arguments, bit for bit
         (:func:`inverse3_scalars`); None for other n.
+    rk4_step : callable or None
+        For three links, the RK4 step of ``runtime.integration.rk4_step3_scalars`` over
+        ``forward_scalars`` with the kernel's body written into its stages, bit for bit
+        (:func:`rk4_forward3`); None for other n.
     """
 
     forward: Callable
     torque: Callable
     forward_scalars: Callable | None = None
     inverse_scalars: Callable | None = None
+    rk4_step: Callable | None = None
 
 
 @dataclass(frozen=True)
@@ -193,7 +200,7 @@ def kernels(coupling, gravity_moments, friction) -> Kernels:
         k = constants3(D, g, f)
         scalars = forward3_scalars(k)
         return Kernels(partial(_forward3, scalars), partial(_torque3, k), scalars,
-                       inverse3_scalars(k))
+                       inverse3_scalars(k), rk4_forward3(k))
 
     def forward(q, qd, tau):
         M, b = _model(D, g, f, q, qd)
@@ -366,6 +373,161 @@ def forward3_scalars(k: Constants3, cos=math.cos, sin=math.sin) -> Callable:
         return r1 / M11 - l21 * a2 - l31 * a3, a2, a3
 
     return forward
+
+
+def rk4_forward3(k: Constants3, cos=math.cos, sin=math.sin) -> Callable:
+    """``step(fallback, h, q, qd, u, d0, d_half, d1) -> (q⁺, q̇⁺, finite)``: the classical RK4
+    step of ``runtime.integration.rk4_step3_scalars`` with :func:`forward3_scalars`'s body
+    written into each of its four stages, the same operations in the same order (so the same
+    bits), without the four calls, their nine arguments and their returned tuples.
+
+    Stage i evaluates q̈ = M⁻¹ (τ − b) of Eq. (2.1) at its stage state (the module
+    docstring's closed form, the LDLᵀ solve of :func:`solve3`) with the torque u plus the
+    disturbance at the start (``d0``), middle (``d_half``) or end (``d1``) of the step; then
+    x⁺ = x + h/6 (k1 + 2 k2 + 2 k3 + k4).  Where ``math`` refuses a non-finite value
+    (ValueError, ArithmeticError) the step is taken again by ``runtime.integration``'s
+    sequence step with ``fallback(q, qd, tau)``, as ``rk4_step3_scalars`` does.
+    """
+    D11, D22, D33, D12, D13, D23, g1, g2, g3, f1, f2, f3 = k
+    general = rk4_step(3)
+
+    def step(fallback, h, q, qd, u, d0, dm, d1):
+        try:
+            half, sixth = 0.5 * h, h / 6.0
+            q1, q2, q3 = q
+            v1, v2, v3 = qd
+            u1, u2, u3 = u
+            # k1: the state (q, q̇) and τ₀
+            t1, t2, t3 = u1 + d0[0], u2 + d0[1], u3 + d0[2]
+            q23 = q2 + q3
+            c2, c3, c23 = cos(q2), cos(q3), cos(q23)
+            K12, K13, K23 = D12 * c2, D13 * c23, D23 * c3
+            M23 = K23 + D33
+            M22 = D22 + 2.0 * K23 + D33
+            M13 = K13 + M23
+            M12 = K12 + K13 + M22
+            M11 = D11 + 2.0 * K12 + 2.0 * K13 + M22
+            P12, P13, P23 = D12 * sin(q2), D13 * sin(q23), D23 * sin(q3)
+            w2 = v1 + v2
+            w3 = w2 + v3
+            x1, x2, x3 = v1 * v1, w2 * w2, w3 * w3
+            p2 = q1 + q2
+            s3 = P13 * x1 + P23 * x2 + g3 * cos(p2 + q3)
+            s23 = P12 * x1 - P23 * x3 + g2 * cos(p2) + s3
+            r1 = t1 - (g1 * cos(q1) - P12 * x2 - P13 * x3 + s23 + f1 * v1)
+            r2 = t2 - (s23 + f2 * v2)
+            r3 = t3 - (s3 + f3 * v3)
+            l21, l31 = M12 / M11, M13 / M11
+            e2_ = M22 - l21 * M12
+            u32 = M23 - l31 * M12
+            l32 = u32 / e2_
+            e3_ = D33 - l31 * M13 - l32 * u32
+            y2_ = r2 - l21 * r1
+            a3 = (r3 - l31 * r1 - l32 * y2_) / e3_
+            a2 = y2_ / e2_ - l32 * a3
+            a1 = r1 / M11 - l21 * a2 - l31 * a3
+            # k2: (q + h/2 q̇, V = q̇ + h/2 a) and τ½
+            m1, m2, m3 = u1 + dm[0], u2 + dm[1], u3 + dm[2]
+            V1, V2, V3 = v1 + half * a1, v2 + half * a2, v3 + half * a3
+            z1, z2, z3 = q1 + half * v1, q2 + half * v2, q3 + half * v3
+            q23 = z2 + z3
+            c2, c3, c23 = cos(z2), cos(z3), cos(q23)
+            K12, K13, K23 = D12 * c2, D13 * c23, D23 * c3
+            M23 = K23 + D33
+            M22 = D22 + 2.0 * K23 + D33
+            M13 = K13 + M23
+            M12 = K12 + K13 + M22
+            M11 = D11 + 2.0 * K12 + 2.0 * K13 + M22
+            P12, P13, P23 = D12 * sin(z2), D13 * sin(q23), D23 * sin(z3)
+            w2 = V1 + V2
+            w3 = w2 + V3
+            x1, x2, x3 = V1 * V1, w2 * w2, w3 * w3
+            p2 = z1 + z2
+            s3 = P13 * x1 + P23 * x2 + g3 * cos(p2 + z3)
+            s23 = P12 * x1 - P23 * x3 + g2 * cos(p2) + s3
+            r1 = m1 - (g1 * cos(z1) - P12 * x2 - P13 * x3 + s23 + f1 * V1)
+            r2 = m2 - (s23 + f2 * V2)
+            r3 = m3 - (s3 + f3 * V3)
+            l21, l31 = M12 / M11, M13 / M11
+            e2_ = M22 - l21 * M12
+            u32 = M23 - l31 * M12
+            l32 = u32 / e2_
+            e3_ = D33 - l31 * M13 - l32 * u32
+            y2_ = r2 - l21 * r1
+            b3 = (r3 - l31 * r1 - l32 * y2_) / e3_
+            b2 = y2_ / e2_ - l32 * b3
+            b1 = r1 / M11 - l21 * b2 - l31 * b3
+            # k3: (q + h/2 V, W = q̇ + h/2 b) and τ½
+            W1, W2, W3 = v1 + half * b1, v2 + half * b2, v3 + half * b3
+            z1, z2, z3 = q1 + half * V1, q2 + half * V2, q3 + half * V3
+            q23 = z2 + z3
+            c2, c3, c23 = cos(z2), cos(z3), cos(q23)
+            K12, K13, K23 = D12 * c2, D13 * c23, D23 * c3
+            M23 = K23 + D33
+            M22 = D22 + 2.0 * K23 + D33
+            M13 = K13 + M23
+            M12 = K12 + K13 + M22
+            M11 = D11 + 2.0 * K12 + 2.0 * K13 + M22
+            P12, P13, P23 = D12 * sin(z2), D13 * sin(q23), D23 * sin(z3)
+            w2 = W1 + W2
+            w3 = w2 + W3
+            x1, x2, x3 = W1 * W1, w2 * w2, w3 * w3
+            p2 = z1 + z2
+            s3 = P13 * x1 + P23 * x2 + g3 * cos(p2 + z3)
+            s23 = P12 * x1 - P23 * x3 + g2 * cos(p2) + s3
+            r1 = m1 - (g1 * cos(z1) - P12 * x2 - P13 * x3 + s23 + f1 * W1)
+            r2 = m2 - (s23 + f2 * W2)
+            r3 = m3 - (s3 + f3 * W3)
+            l21, l31 = M12 / M11, M13 / M11
+            e2_ = M22 - l21 * M12
+            u32 = M23 - l31 * M12
+            l32 = u32 / e2_
+            e3_ = D33 - l31 * M13 - l32 * u32
+            y2_ = r2 - l21 * r1
+            c3_ = (r3 - l31 * r1 - l32 * y2_) / e3_
+            c2_ = y2_ / e2_ - l32 * c3_
+            c1 = r1 / M11 - l21 * c2_ - l31 * c3_
+            # k4: (q + h W, U = q̇ + h c) and τ₁
+            U1, U2, U3 = v1 + h * c1, v2 + h * c2_, v3 + h * c3_
+            z1, z2, z3 = q1 + h * W1, q2 + h * W2, q3 + h * W3
+            t1, t2, t3 = u1 + d1[0], u2 + d1[1], u3 + d1[2]
+            q23 = z2 + z3
+            c2, c3, c23 = cos(z2), cos(z3), cos(q23)
+            K12, K13, K23 = D12 * c2, D13 * c23, D23 * c3
+            M23 = K23 + D33
+            M22 = D22 + 2.0 * K23 + D33
+            M13 = K13 + M23
+            M12 = K12 + K13 + M22
+            M11 = D11 + 2.0 * K12 + 2.0 * K13 + M22
+            P12, P13, P23 = D12 * sin(z2), D13 * sin(q23), D23 * sin(z3)
+            w2 = U1 + U2
+            w3 = w2 + U3
+            x1, x2, x3 = U1 * U1, w2 * w2, w3 * w3
+            p2 = z1 + z2
+            s3 = P13 * x1 + P23 * x2 + g3 * cos(p2 + z3)
+            s23 = P12 * x1 - P23 * x3 + g2 * cos(p2) + s3
+            r1 = t1 - (g1 * cos(z1) - P12 * x2 - P13 * x3 + s23 + f1 * U1)
+            r2 = t2 - (s23 + f2 * U2)
+            r3 = t3 - (s3 + f3 * U3)
+            l21, l31 = M12 / M11, M13 / M11
+            e2_ = M22 - l21 * M12
+            u32 = M23 - l31 * M12
+            l32 = u32 / e2_
+            e3_ = D33 - l31 * M13 - l32 * u32
+            y2_ = r2 - l21 * r1
+            e3 = (r3 - l31 * r1 - l32 * y2_) / e3_
+            e2 = y2_ / e2_ - l32 * e3
+            e1 = r1 / M11 - l21 * e2 - l31 * e3
+        except (ValueError, ArithmeticError):
+            return general(fallback, h, q, qd, u, d0, dm, d1)
+        x1, x2, x3 = q1 + sixth * (v1 + 2.0 * V1 + 2.0 * W1 + U1), \
+            q2 + sixth * (v2 + 2.0 * V2 + 2.0 * W2 + U2), q3 + sixth * (v3 + 2.0 * V3 + 2.0 * W3 + U3)
+        y1, y2, y3 = v1 + sixth * (a1 + 2.0 * b1 + 2.0 * c1 + e1), \
+            v2 + sixth * (a2 + 2.0 * b2 + 2.0 * c2_ + e2), v3 + sixth * (a3 + 2.0 * b3 + 2.0 * c3_ + e3)
+        return [x1, x2, x3], [y1, y2, y3], \
+            0.0 * x1 + 0.0 * x2 + 0.0 * x3 + 0.0 * y1 + 0.0 * y2 + 0.0 * y3 == 0.0
+
+    return step
 
 
 def inverse3_scalars(k: Constants3, cos=math.cos, sin=math.sin) -> Callable:
