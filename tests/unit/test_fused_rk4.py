@@ -72,3 +72,63 @@ def test_a_non_finite_state_takes_the_fallback_step(bad):
     want = _step3(arm.unchecked_forward_dynamics, 1e-3, *args)
     np.testing.assert_array_equal(np.array(got[:2]), np.array(want[:2]))
     assert got[2] is want[2] is False
+
+
+# ------------------------------------------------ the kernel written into the step (rk4_forward3)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_inline_step_equals_the_step_over_the_kernel_bit_for_bit(seed):
+    """``unchecked_rk4_step3`` (the kernel's body in each stage) against
+    ``rk4_step3_scalars`` over the nine-float kernel and ``_step3`` over the sequence kernel:
+    the same floats, over random arms, states of three magnitudes, torques and steps."""
+    rng = np.random.default_rng(20 + seed)
+    for _ in range(100):
+        arm = random_arm(rng)
+        scale = float(rng.choice([1e-3, 1.0, 30.0]))
+        args = (scale * rng.normal(size=(6, 3))).tolist()      # q, qd, u, d0, dm, d1
+        h = float(rng.uniform(1e-4, 1e-2))
+        want = rk4_step3_scalars(arm.unchecked_forward_scalars)(arm.unchecked_forward_dynamics, h, *args)
+        got = arm.unchecked_rk4_step3(arm.unchecked_forward_dynamics, h, *args)
+        assert got == want == _step3(arm.unchecked_forward_dynamics, h, *args)
+        assert [x.hex() for x in got[0] + got[1]] == [x.hex() for x in want[0] + want[1]]
+
+
+def test_inline_step_follows_a_trajectory_bit_for_bit():
+    """2 000 chained steps of an arm under a varying torque from rest: every state of the
+    inline step is the kernel step's, so no difference can build up along a run."""
+    rng = np.random.default_rng(3)
+    arm = PlanarArm([1.0, 0.8, 0.6], [0.3, 0.25, 0.2], [0.05, 0.04, 0.03], [5e-3, 4e-3, 3e-3],
+                    gravity=0.0, payload=0.1)
+    fused = rk4_step3_scalars(arm.unchecked_forward_scalars)
+    q, qd = [0.1, -0.4, 0.7], [0.0, 0.0, 0.0]
+    a = (q, qd)
+    zero = [0.0] * 3
+    for k in range(2000):
+        u = (0.2 * np.sin(1e-3 * k * np.array([1.0, 2.0, 3.0]))).tolist()
+        want = fused(arm.unchecked_forward_dynamics, 1e-3, *a, u, zero, zero, zero)
+        got = arm.unchecked_rk4_step3(arm.unchecked_forward_dynamics, 1e-3, *a, u, zero, zero, zero)
+        assert got == want
+        a = got[:2]
+    assert np.abs(np.array(a[1])).max() > 0.05          # the arm moved
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+@pytest.mark.parametrize("bad", [math.inf, -math.inf, math.nan])
+def test_inline_step_takes_the_fallback_step_on_a_non_finite_state(bad):
+    arm = random_arm(np.random.default_rng(6))
+    for position in range(3):
+        q = [0.1, -0.3, 0.2]
+        q[position] = bad
+        args = [q, [0.3, 0.1, -0.2], [0.01, 0.0, 0.02], [0.0] * 3, [0.0] * 3, [0.0] * 3]
+        got = arm.unchecked_rk4_step3(arm.unchecked_forward_dynamics, 1e-3, *args)
+        want = _step3(arm.unchecked_forward_dynamics, 1e-3, *args)
+        np.testing.assert_array_equal(np.array(got[:2]), np.array(want[:2]))
+        assert got[2] is want[2] is False
+
+
+def test_inline_step_is_only_offered_for_three_links():
+    rng = np.random.default_rng(1)
+    arm = PlanarArm(rng.uniform(0.2, 2, 2), rng.uniform(0.1, 0.5, 2), [0.05, 0.04],
+                    rng.uniform(1e-3, 1e-2, 2))
+    assert arm.unchecked_rk4_step3 is None
