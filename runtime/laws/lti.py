@@ -124,7 +124,7 @@ class ComputedTorqueLaw(GuardedLaw):
                 u = inverse3(q1, q2, q3, w1, w2, w3, a1 + c1, a2 + c2, a3 + c3)
             except (ValueError, ArithmeticError):        # math refusing a non-finite value
                 u = self._inverse(values[0], values[1], [a1 + c1, a2 + c2, a3 + c3])
-            return Advance(u, state)
+            return Advance(u, state, {})              # no status (a literal: no default factory called)
         q, qd, q_ref, qd_ref, qdd_ref = values
         ns = self._states
         stacked = self._folded.dot(np.array(self.outer.state + list(map(sub, q_ref, q))

@@ -132,3 +132,19 @@ def test_inline_step_is_only_offered_for_three_links():
     arm = PlanarArm(rng.uniform(0.2, 2, 2), rng.uniform(0.1, 0.5, 2), [0.05, 0.04],
                     rng.uniform(1e-3, 1e-2, 2))
     assert arm.unchecked_rk4_step3 is None
+
+
+
+def test_inline_step_reports_a_large_finite_state_finite():
+    """The finiteness test sums the new state: a state of entries near the largest float
+    (whose partial sums stay finite, as the kernel's φ = L q must) is reported finite, with
+    the floats of ``_step3``; one NaN entry is reported not finite."""
+    arm = PlanarArm([1.0, 0.8, 0.6], [0.3, 0.25, 0.2], [0.05, 0.04, 0.03], [5e-3, 4e-3, 3e-3],
+                    gravity=0.0, payload=0.1)
+    zero = [0.0] * 3
+    step = arm.unchecked_rk4_step3
+    for q in ([1.7e308, 0.09e308, -1.0e308], [-1.7e308, -0.09e308, 1.7e308]):
+        got = step(arm.unchecked_forward_dynamics, 1e-3, q, zero, zero, zero, zero, zero)
+        want = _step3(arm.unchecked_forward_dynamics, 1e-3, q, zero, zero, zero, zero, zero)
+        assert got[:2] == want[:2] and abs(got[0][0]) > 1e308
+        assert got[2] is want[2] is True
