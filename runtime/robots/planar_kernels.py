@@ -375,7 +375,7 @@ def forward3_scalars(k: Constants3, cos=math.cos, sin=math.sin) -> Callable:
     return forward
 
 
-def rk4_forward3(k: Constants3, cos=math.cos, sin=math.sin, isfinite=math.isfinite) -> Callable:
+def rk4_forward3(k: Constants3, cos=math.cos, sin=math.sin) -> Callable:
     """``step(fallback, h, q, qd, u, d0, d_half, d1) -> (q⁺, q̇⁺, finite)``: the classical RK4
     step of ``runtime.integration.rk4_step3_scalars`` with :func:`forward3_scalars`'s body
     written into each of its four stages, the same operations in the same order (so the same
@@ -386,10 +386,8 @@ def rk4_forward3(k: Constants3, cos=math.cos, sin=math.sin, isfinite=math.isfini
     disturbance at the start (``d0``), middle (``d_half``) or end (``d1``) of the step; then
     x⁺ = x + h/6 (k1 + 2 k2 + 2 k3 + k4).  Where ``math`` refuses a non-finite value
     (ValueError, ArithmeticError) the step is taken again by ``runtime.integration``'s
-    sequence step with ``fallback(q, qd, tau)``, as ``rk4_step3_scalars`` does.  ``finite``
-    is whether the six new floats sum (``sum``, in C, no float made per term) to a finite
-    number, else whether each of them is (a sum of finite floats may overflow; for this
-    kernel only past the partial sums of φ = L q, which ``math.cos`` has refused before).
+    sequence step with ``fallback(q, qd, tau)``, as ``rk4_step3_scalars`` does; ``finite`` is
+    tested by Σ 0·x over the new state, as there.
     """
     D11, D22, D33, D12, D13, D23, g1, g2, g3, f1, f2, f3 = k
     general = rk4_step(3)
@@ -527,8 +525,8 @@ def rk4_forward3(k: Constants3, cos=math.cos, sin=math.sin, isfinite=math.isfini
             q2 + sixth * (v2 + 2.0 * V2 + 2.0 * W2 + U2), q3 + sixth * (v3 + 2.0 * V3 + 2.0 * W3 + U3)
         y1, y2, y3 = v1 + sixth * (a1 + 2.0 * b1 + 2.0 * c1 + e1), \
             v2 + sixth * (a2 + 2.0 * b2 + 2.0 * c2_ + e2), v3 + sixth * (a3 + 2.0 * b3 + 2.0 * c3_ + e3)
-        qn, vn = [x1, x2, x3], [y1, y2, y3]
-        return qn, vn, isfinite(sum(qn, sum(vn, 0.0))) or (all(map(isfinite, qn)) and all(map(isfinite, vn)))
+        return [x1, x2, x3], [y1, y2, y3], \
+            0.0 * x1 + 0.0 * x2 + 0.0 * x3 + 0.0 * y1 + 0.0 * y2 + 0.0 * y3 == 0.0
 
     return step
 

@@ -136,9 +136,8 @@ def test_inline_step_is_only_offered_for_three_links():
 
 
 def test_inline_step_reports_a_large_finite_state_finite():
-    """The finiteness test sums the new state: a state of entries near the largest float
-    (whose partial sums stay finite, as the kernel's φ = L q must) is reported finite, with
-    the floats of ``_step3``; one NaN entry is reported not finite."""
+    """A state of entries near the largest float (whose partial sums stay finite, as the
+    kernel's φ = L q must) is reported finite, with the floats of ``_step3``."""
     arm = PlanarArm([1.0, 0.8, 0.6], [0.3, 0.25, 0.2], [0.05, 0.04, 0.03], [5e-3, 4e-3, 3e-3],
                     gravity=0.0, payload=0.1)
     zero = [0.0] * 3
