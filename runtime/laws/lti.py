@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import struct
-from math import cos, sin
 from operator import add, sub
 
 import numpy as np
@@ -79,10 +78,10 @@ class ComputedTorqueLaw(GuardedLaw):
                                  [-o.C, self.Kp - s * o.D, self.Kd]])
         self._inverse = getattr(nominal_robot, "unchecked_inverse_dynamics", None)
         self.float_inputs = self._inverse is not None     # the arm's float kernel serves
-        # The 3-link arm's closed-form constants (its inverse dynamics written into the float
-        # step, bit for bit the list kernel's), and the product's input and output buffers: the floats are packed into the one
+        # The 3-link arm's inverse dynamics on nine floats (bit for bit the list kernel's),
+        # and the product's input and output buffers: the floats are packed into the one
         # and read out of the other by ``struct`` (native doubles, numpy's float64 layout).
-        self._constants3 = getattr(nominal_robot, "unchecked_constants3", None) \
+        self._inverse3 = getattr(nominal_robot, "unchecked_inverse_scalars", None) \
             if self.float_inputs and n == 3 else None
         rows, columns = self._folded.shape
         self._input, self._product = np.empty(columns), np.empty(rows)
@@ -110,44 +109,21 @@ class ComputedTorqueLaw(GuardedLaw):
     def advance_floats(self, t: float, values) -> Advance:
         """The same product (y = s_y e folded into its columns) on the fields as floats, τ by
         the arm's inverse-dynamics kernel (``unchecked_inverse_dynamics``, Eq. 2.1; for three
-        links the operations of ``planar_kernels.inverse3_scalars`` written into the step on
-        the arm's ``unchecked_constants3``, without the call); x_K is carried as a
+        links its form on nine floats, ``unchecked_inverse_scalars``); x_K is carried as a
         list of floats (the product's first rows), so that nothing is converted twice.  The
         product stays numpy's (the 18 floats packed into a buffer, one BLAS matrix-vector
         product into another, its 15 floats unpacked): Python sums of its 69 non-zero terms
         would round differently from BLAS's fused multiply-adds (docs/performance.md)."""
-        k = self._constants3
-        if k is not None:                                # the 3-link arm, written out
+        inverse3 = self._inverse3
+        if inverse3 is not None:                         # the 3-link arm, written out
             (q1, q2, q3), (w1, w2, w3), (r1, r2, r3), (v1, v2, v3), (a1, a2, a3) = values
             x = self._input
             self._pack(x, 0, *self.outer.state, r1 - q1, r2 - q2, r3 - q3, v1 - w1, v2 - w2, v3 - w3)
             *state, c1, c2, c3 = self._unpack(self._folded.dot(x, self._product))
-            A1, A2, A3 = a1 + c1, a2 + c2, a3 + c3
             try:
-                # inverse3_scalars(k)(q1, q2, q3, w1, w2, w3, A1, A2, A3) written out, the same
-                # operations in its order (M(q) A + C(q, q̇) q̇ + F(q̇) + G(q), Eq. 2.1)
-                D11, D22, D33, D12, D13, D23, g1, g2, g3, f1, f2, f3 = k
-                q23 = q2 + q3
-                k2, k3, k23 = cos(q2), cos(q3), cos(q23)
-                K12, K13, K23 = D12 * k2, D13 * k23, D23 * k3
-                M23 = K23 + D33
-                M22 = D22 + 2.0 * K23 + D33
-                M13 = K13 + M23
-                M12 = K12 + K13 + M22
-                M11 = D11 + 2.0 * K12 + 2.0 * K13 + M22
-                P12, P13, P23 = D12 * sin(q2), D13 * sin(q23), D23 * sin(q3)
-                o2 = w1 + w2
-                o3 = o2 + w3
-                x1, x2, x3 = w1 * w1, o2 * o2, o3 * o3
-                p2 = q1 + q2
-                t3 = P13 * x1 + P23 * x2 + g3 * cos(p2 + q3)
-                t23 = P12 * x1 - P23 * x3 + g2 * cos(p2) + t3
-                t123 = g1 * cos(q1) - P12 * x2 - P13 * x3 + t23
-                u = [M11 * A1 + M12 * A2 + M13 * A3 + (t123 + f1 * w1),
-                     M12 * A1 + M22 * A2 + M23 * A3 + (t23 + f2 * w2),
-                     M13 * A1 + M23 * A2 + D33 * A3 + (t3 + f3 * w3)]
+                u = inverse3(q1, q2, q3, w1, w2, w3, a1 + c1, a2 + c2, a3 + c3)
             except (ValueError, ArithmeticError):        # math refusing a non-finite value
-                u = self._inverse(values[0], values[1], [A1, A2, A3])
+                u = self._inverse(values[0], values[1], [a1 + c1, a2 + c2, a3 + c3])
             return Advance(u, state, {})              # no status (a literal: no default factory called)
         q, qd, q_ref, qd_ref, qdd_ref = values
         ns = self._states

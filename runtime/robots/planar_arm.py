@@ -452,12 +452,6 @@ class PlanarArm:
         return self._kernels.rk4_step
 
     @property
-    def unchecked_constants3(self):
-        """For three links, the closed form's constants (upper triangle of D, g β, f_v) as a
-        ``runtime.robots.planar_kernels.Constants3`` of floats; None for other n."""
-        return self._kernels.constants3
-
-    @property
     def unchecked_inverse_scalars(self):
         """For three links, :meth:`unchecked_inverse_dynamics`'s kernel on nine floats as
         arguments, ``(q1, q2, q3, v1, v2, v3, a1, a2, a3) -> [τ1, τ2, τ3]``, bit for bit

@@ -61,8 +61,6 @@ class Kernels:
         For three links, the RK4 step of ``runtime.integration.rk4_step3_scalars`` over
         ``forward_scalars`` with the kernel's body written into its stages, bit for bit
         (:func:`rk4_forward3`); None for other n.
-    constants3 : Constants3 or None
-        For three links, the constants of the closed form (:func:`constants3`); None for other n.
     """
 
     forward: Callable
@@ -70,7 +68,6 @@ class Kernels:
     forward_scalars: Callable | None = None
     inverse_scalars: Callable | None = None
     rk4_step: Callable | None = None
-    constants3: Constants3 | None = None
 
 
 @dataclass(frozen=True)
@@ -203,7 +200,7 @@ def kernels(coupling, gravity_moments, friction) -> Kernels:
         k = constants3(D, g, f)
         scalars = forward3_scalars(k)
         return Kernels(partial(_forward3, scalars), partial(_torque3, k), scalars,
-                       inverse3_scalars(k), rk4_forward3(k), k)
+                       inverse3_scalars(k), rk4_forward3(k))
 
     def forward(q, qd, tau):
         M, b = _model(D, g, f, q, qd)

@@ -147,17 +147,3 @@ def test_inline_step_reports_a_large_finite_state_finite():
         want = _step3(arm.unchecked_forward_dynamics, 1e-3, q, zero, zero, zero, zero, zero)
         assert got[:2] == want[:2] and abs(got[0][0]) > 1e308
         assert got[2] is want[2] is True
-
-
-def test_constants3_are_the_arms_and_only_offered_for_three_links():
-    """``unchecked_constants3`` (read by the Chapter 2 law's written-out inverse dynamics)
-    are D's upper triangle, g β and f_v of the arm; the law's step on them is checked bit for
-    bit against its float step at 866b92c in ``test_loop_eighth.py``."""
-    rng = np.random.default_rng(2)
-    arm = random_arm(rng)
-    D, g, f = arm._coupling, arm._gravity_moments, arm._friction
-    assert tuple(arm.unchecked_constants3) == (D[0, 0], D[1, 1], D[2, 2], D[0, 1], D[0, 2], D[1, 2],
-                                              *g, *f)
-    two = PlanarArm(rng.uniform(0.2, 2, 2), rng.uniform(0.1, 0.5, 2), [0.05, 0.04],
-                    rng.uniform(1e-3, 1e-2, 2))
-    assert two.unchecked_constants3 is None
