@@ -238,7 +238,9 @@ def run(controller: Controller, robot, scenario: Scenario) -> Result:
     (there, with a finite reference table, through ``output_finite_floats``: its entries are
     checked finite once per run and the state by the integrator); there a 3-link model with a kernel on nine floats
     (``unchecked_forward_scalars``) is stepped by ``runtime.integration.rk4_step3_scalars``,
-    the same operations again without a sequence built per stage.  The cyclic garbage
+    the same operations again without a sequence built per stage, or by its own step with
+    the kernel written into the stages where it offers one (``unchecked_rk4_step3``, the
+    same bits again).  The cyclic garbage
     collector is held off during the run (``runtime.sim_collector``).
     """
     with collector_paused():
