@@ -1,7 +1,9 @@
 """The 3-link forward kernel on nine floats and the RK4 step that calls it: the same bits as
 M and b of ``model3`` solved by ``solve3`` (the sequence kernel they replace) and as
 the written-out step of ``_step3``, and equal to the arm's numpy dynamics (LU solve) to
-rounding."""
+rounding.  The step with the kernel written into its stages (``unchecked_rk4_step3``) gives
+the bits of both steps, and the logged disturbance (its tabulated array kept) those of the
+rows it replaces."""
 
 import math
 
@@ -147,3 +149,25 @@ def test_inline_step_reports_a_large_finite_state_finite():
         want = _step3(arm.unchecked_forward_dynamics, 1e-3, q, zero, zero, zero, zero, zero)
         assert got[:2] == want[:2] and abs(got[0][0]) > 1e308
         assert got[2] is want[2] is True
+
+
+def test_the_logged_disturbance_is_its_tabulated_rows_bit_for_bit():
+    """``_DisturbanceSamples.log`` (the stage-start array kept) against the rows the loop
+    logs converted by ``_table`` (as before) and the formula at each sample (to rounding,
+    numpy's vectorized exp and sin): the same floats, C-ordered; without a disturbance
+    (nothing tabulated) the rows are converted."""
+    from runtime.disturbance import GaussianSine
+    from runtime.sim import _DisturbanceSamples, _table
+    h, steps = 1e-3, 400
+    t = np.arange(steps + 1) * h
+    for amplitude in ([0.02, -0.01, 0.005], [0.03]):
+        shape = GaussianSine(amplitude, [10.0, 7.5, 5.0], 0.3, [0.2, 0.25, 0.3])
+        samples = _DisturbanceSamples(shape, t, h, 3)
+        rows = samples.tabulated(steps + 1)[0]
+        got = samples.log(rows, 3)
+        assert got.flags.c_contiguous and got.shape == (steps + 1, 3)
+        assert got.tobytes() == _table(rows, 3).tobytes()
+        want = np.array([np.broadcast_to(shape(x), (3,)) for x in t])
+        assert np.abs(got - want).max() <= 1e-15 * np.abs(want).max()
+    quiet = _DisturbanceSamples(None, t, h, 3)
+    assert np.array_equal(quiet.log(quiet.tabulated(steps + 1)[0], 3), np.zeros((steps + 1, 3)))
