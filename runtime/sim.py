@@ -418,10 +418,11 @@ def _uneventful_loop(float_step, hold: int, steps: int, times: list, reference, 
     qs, qds, commands = [q], [qd], []
     log_q, log_qd, log_command = qs.append, qds.append, commands.append
     command = None
+    every = hold == 1                    # the law runs at every sample
     k = 0
     try:
         for k in range(steps + 1):
-            if k % hold == 0:
+            if every or k % hold == 0:       # a flag tested, not a remainder taken, per sample
                 # the law's list of n floats and no status figures: the command as it is
                 # (``_torque`` with ``guarded``), without a call of ``_torque`` per sample
                 u, status = float_step(times[k], (q, qd, position[k], velocity[k], acceleration[k]))
