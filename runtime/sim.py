@@ -238,7 +238,9 @@ def run(controller: Controller, robot, scenario: Scenario) -> Result:
     (there, with a finite reference table, through ``output_finite_floats``: its entries are
     checked finite once per run and the state by the integrator); there a 3-link model with a kernel on nine floats
     (``unchecked_forward_scalars``) is stepped by ``runtime.integration.rk4_step3_scalars``,
-    the same operations again without a sequence built per stage.  The cyclic garbage
+    the same operations again without a sequence built per stage, or by its own step with
+    the kernel written into the stages where it offers one (``unchecked_rk4_step3``, the
+    same bits again).  The cyclic garbage
     collector is held off during the run (``runtime.sim_collector``).
     """
     with collector_paused():
@@ -288,7 +290,8 @@ def _run(controller: Controller, robot, scenario: Scenario) -> Result:
     watching = plant.watching
     if float_step is not None and not watching and not plant.any_held and plant.all_actuated:
         scalars = getattr(robot, "unchecked_forward_scalars", None) if n == 3 else None
-        fused = step if scalars is None else rk4_step3_scalars(scalars)
+        inline = getattr(robot, "unchecked_rk4_step3", None) if scalars is not None else None
+        fused = step if scalars is None else inline or rk4_step3_scalars(scalars)
         rows = _uneventful_loop(_float_step(controller, n, finite=reference.finite()), hold, steps,
                                 times, reference, disturbance, (fused, free_motion, h), q, qd, reports)
         marks.append((0, plant.codes, plant.braked.copy(), plant.mode, mode, False))
@@ -363,7 +366,7 @@ def _run(controller: Controller, robot, scenario: Scenario) -> Result:
     tau = _table(rows["tau"], n)
     commanded = tau.copy() if rows["cmd"] is rows["tau"] else _table(rows["cmd"], n)
     result = Result(t, _table(rows["q"], n), _table(rows["qd"], n), q_ref, qd_ref,
-                    tau, commanded, _table(rows["dist"], n),
+                    tau, commanded, disturbance.log(rows["dist"], n),
                     {**logs, "holding_torque": holding_log, **_status_logs(reports, steps + 1)},
                     tuple(plant.events))
     indexes = {name: INDEXES[name](result, scenario.index_horizon) for name in scenario.indexes}
@@ -415,10 +418,11 @@ def _uneventful_loop(float_step, hold: int, steps: int, times: list, reference, 
     qs, qds, commands = [q], [qd], []
     log_q, log_qd, log_command = qs.append, qds.append, commands.append
     command = None
+    every = hold == 1                    # the law runs at every sample
     k = 0
     try:
         for k in range(steps + 1):
-            if k % hold == 0:
+            if every or k % hold == 0:       # a flag tested, not a remainder taken, per sample
                 # the law's list of n floats and no status figures: the command as it is
                 # (``_torque`` with ``guarded``), without a call of ``_torque`` per sample
                 u, status = float_step(times[k], (q, qd, position[k], velocity[k], acceleration[k]))
@@ -581,9 +585,12 @@ class _DisturbanceSamples:
         self.disturbance, self.t, self.h, self.n = disturbance, t, h, n
         self.zero = [0.0] * n
         self.table = None
+        #: the stage-start samples as one (len(t), n) array, where tabulated
+        self.start = None
         if type(disturbance) is GaussianSine and disturbance.amplitude.shape in ((1,), (n,)):
-            self.table = tuple(disturbance(_column_times(times, n)).tolist()
-                               for times in (t, t + 0.5 * h, t + h))
+            stages = [disturbance(_column_times(times, n)) for times in (t, t + 0.5 * h, t + h)]
+            self.table = tuple(x.tolist() for x in stages)
+            self.start = np.ascontiguousarray(stages[0])
 
     def tabulated(self, samples: int) -> tuple[list, list, list]:
         """The three stage tables (``samples`` rows each; zero rows without a disturbance)."""
@@ -593,6 +600,14 @@ class _DisturbanceSamples:
             zeros = [self.zero] * samples
             return zeros, zeros, zeros
         return tuple(map(list, zip(*map(self.at, range(samples)))))
+
+    def log(self, rows: list, n: int) -> np.ndarray:
+        """The logged stage-start ``rows`` of every sample as one array: the tabulated array
+        itself (the same floats as its rows, without converting them back), else
+        :func:`_table`."""
+        if self.start is not None and len(rows) == len(self.start):
+            return self.start
+        return _table(rows, n)
 
     def at(self, k: int) -> tuple[list, list, list]:
         if self.table is not None:
