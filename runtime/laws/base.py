@@ -223,8 +223,9 @@ class GuardedLaw:
         self._fields = attrgetter(*self._names) if len(self._names) > 1 else \
             (lambda m, get=attrgetter(self._names[0]): (get(m),))
         self._shapes = tuple((size,) for _, size in self._inputs)
-        self._joint_sizes = tuple(size for _, size in self._inputs) \
-            if self._names == JOINT_FIELDS else None
+        sizes = {size for _, size in self._inputs}
+        self._joint_size = sizes.pop() if self._names == JOINT_FIELDS and len(sizes) == 1 \
+            else None
 
     def advance(self, t: float, m: Measurement) -> Advance:
         """The law's output and next state for one checked sample; must not change ``self``.
@@ -256,26 +257,28 @@ class GuardedLaw:
         return self._checked(measurement)[0]
 
     def _checked(self, measurement: Measurement, ndarray=_NDARRAY, float64=FLOAT64,
-                 isfinite=_isfinite, flat=chain.from_iterable) -> tuple[Measurement, list[list]]:
+                 isfinite=_isfinite, flat=chain.from_iterable, len=len
+                 ) -> tuple[Measurement, list[list]]:
         """The checked measurement (:meth:`checked`) and its fields as lists of floats.  (The
         keyword defaults only bind module names as locals for the hot path.)"""
         if type(measurement) is not Measurement and not isinstance(measurement, Measurement):
             raise MeasurementError(f"measurement is {type(measurement).__name__}, expected a "
                                    f"runtime.laws.base.Measurement")
-        sizes = self._joint_sizes
-        if sizes is not None:                     # the five joint fields, written out
+        n = self._joint_size
+        if n is not None:                         # the five joint fields, written out
             q, qd, q_ref, qd_ref, qdd_ref = given = self._fields(measurement)
             if (type(q) is ndarray and type(qd) is ndarray and type(q_ref) is ndarray
                     and type(qd_ref) is ndarray and type(qdd_ref) is ndarray
                     and q.dtype is float64 and qd.dtype is float64 and q_ref.dtype is float64
                     and qd_ref.dtype is float64 and qdd_ref.dtype is float64):
-                values = [q.tolist(), qd.tolist(), q_ref.tolist(), qd_ref.tolist(),
-                          qdd_ref.tolist()]
+                values = [a := q.tolist(), b := qd.tolist(), c := q_ref.tolist(),
+                          d := qd_ref.tolist(), e := qdd_ref.tolist()]
                 # The shape by the lists' lengths and the sum: ``tolist`` of a float64 array
                 # gives floats only for one dimension, lists for two or more (the sum then
                 # raises TypeError, as len does on the float of a 0-d array).
                 try:
-                    if tuple(map(len, values)) == sizes:
+                    if len(a) == n and len(b) == n and len(c) == n and len(d) == n \
+                            and len(e) == n:
                         if not isfinite(sum(flat(values))):   # a finite total: all finite
                             refuse_non_finite(self._names, given, "")
                         return measurement, values
