@@ -222,7 +222,7 @@ class GuardedLaw:
         self._names = tuple(name for name, _ in self._inputs)
         self._fields = attrgetter(*self._names) if len(self._names) > 1 else \
             (lambda m, get=attrgetter(self._names[0]): (get(m),))
-        self._shapes = tuple((size,) for _, size in self._inputs)
+        self._sizes = tuple(size for _, size in self._inputs)
         sizes = {size for _, size in self._inputs}
         self._joint_size = sizes.pop() if self._names == JOINT_FIELDS and len(sizes) == 1 \
             else None
@@ -288,13 +288,19 @@ class GuardedLaw:
         given = self._fields(measurement)
         values = []
         append = values.append
-        for value, shape in zip(given, self._shapes):
-            if type(value) is not ndarray or value.dtype is not float64 or value.shape != shape:
-                return self._checked(self._converted(measurement, given))
-            append(value.tolist())
-        if not isfinite(sum(flat(values))):          # a finite total: every entry finite
-            refuse_non_finite(self._names, given, "")
-        return measurement, values
+        try:        # TypeError: len of a 0-d array's float, the sum of lists (2 or more dims)
+            for value, size in zip(given, self._sizes):
+                if type(value) is not ndarray or value.dtype is not float64 \
+                        or len(floats := value.tolist()) != size:
+                    break
+                append(floats)
+            else:
+                if not isfinite(sum(flat(values))):  # a finite total: every entry finite
+                    refuse_non_finite(self._names, given, "")
+                return measurement, values
+        except TypeError:
+            pass
+        return self._checked(self._converted(measurement, given))
 
     def _converted(self, measurement: Measurement, given) -> Measurement:
         """``measurement`` with the fields the law reads as float64 arrays of their shapes."""

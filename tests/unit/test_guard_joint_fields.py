@@ -86,3 +86,47 @@ def test_other_real_arrays_are_read_as_their_float64_conversion(law, convert):
     u = law.step(0.0, given).u
     law.reset()
     assert np.array_equal(u, law.step(0.0, checked).u)
+
+
+# The general loop (a law reading other fields: lpv_wu96 reads y (2,), rho (1,), rho_dot (1,)).
+
+def wu96_sample():
+    zero = np.zeros(2)
+    return Measurement(zero, zero, zero, zero, zero, rho=np.array([0.3]),
+                       rho_dot=np.array([-0.2]), y=np.array([0.01, -0.02]))
+
+
+@pytest.fixture(scope="module")
+def wu96():
+    return runtime.load(ARTIFACTS / "lpv_wu96.h5", allow_unverified=True)
+
+
+def test_general_loop_passes_the_fields_own_floats(wu96):
+    m = wu96_sample()
+    checked, values = wu96._checked(m)
+    assert checked is m and values == [m.y.tolist(), m.rho.tolist(), m.rho_dot.tolist()]
+
+
+@pytest.mark.parametrize("name,size", [("y", 2), ("rho", 1), ("rho_dot", 1)])
+@pytest.mark.parametrize("shape", [(2, 1), (1, 1), (), (3,), (1, 0)], ids=str)
+def test_general_loop_refuses_another_shape_naming_the_field(wu96, name, size, shape):
+    if shape == (size,):
+        pytest.skip("the field's own shape")
+    message = "^" + re.escape(f"{name} has shape {shape}, expected ({size},)") + "$"
+    with pytest.raises(MeasurementError, match=message):
+        wu96._checked(with_field(wu96_sample(), name, np.zeros(shape)))
+
+
+@pytest.mark.parametrize("name,entry", [("y", 1), ("rho", 0), ("rho_dot", 0)])
+def test_general_loop_names_a_non_finite_entry(wu96, name, entry):
+    field = getattr(wu96_sample(), name).copy()
+    field[entry] = np.nan
+    with pytest.raises(MeasurementError, match=rf"^{name}\[{entry}\] is nan, not finite$"):
+        wu96._checked(with_field(wu96_sample(), name, field))
+
+
+def test_general_loop_reads_a_float32_field_as_its_float64_conversion(wu96):
+    m = wu96_sample()
+    checked, values = wu96._checked(with_field(m, "y", m.y.astype(np.float32)))
+    assert checked.y.dtype == np.float64
+    assert values[0] == m.y.astype(np.float32).astype(np.float64).tolist()
