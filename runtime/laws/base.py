@@ -222,7 +222,7 @@ class GuardedLaw:
         self._names = tuple(name for name, _ in self._inputs)
         self._fields = attrgetter(*self._names) if len(self._names) > 1 else \
             (lambda m, get=attrgetter(self._names[0]): (get(m),))
-        self._sizes = tuple(size for _, size in self._inputs)
+        self._field_sizes = tuple(size for _, size in self._inputs)
         sizes = {size for _, size in self._inputs}
         self._joint_size = sizes.pop() if self._names == JOINT_FIELDS and len(sizes) == 1 \
             else None
@@ -289,7 +289,7 @@ class GuardedLaw:
         values = []
         append = values.append
         try:        # TypeError: len of a 0-d array's float, the sum of lists (2 or more dims)
-            for value, size in zip(given, self._sizes):
+            for value, size in zip(given, self._field_sizes):
                 if type(value) is not ndarray or value.dtype is not float64 \
                         or len(floats := value.tolist()) != size:
                     break
