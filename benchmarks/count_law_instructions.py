@@ -14,10 +14,11 @@ well and says little about BLAS kernels of different shapes.
 With ``--baseline DIR`` (a tree exported from an earlier commit) the same is counted there, in
 a second valgrind run, and both are printed side by side.  With ``--pieces NAME`` it instead counts
 the parts of one ``ch3_lpv_of``, ``ch4_neural`` or ``ch2_hinf`` step (:func:`pieces`,
-:func:`neural_pieces`, :func:`ch2_pieces`): where the floor of the step lies in numpy and Python.
+:func:`neural_pieces`, :func:`ch2_pieces`): where the floor of the step lies in numpy and Python;
+``--pieces guard`` the guard's check of a ``Measurement`` alone (:func:`guard_pieces`).
 
 Usage:  python benchmarks/count_law_instructions.py [NAME ...] [--steps N] [--baseline DIR]
-        python benchmarks/count_law_instructions.py --pieces {ch3_lpv_of,ch4_neural,ch2_hinf} [--steps N]
+        python benchmarks/count_law_instructions.py --pieces {ch3_lpv_of,ch4_neural,ch2_hinf,guard} [--steps N]
 """
 
 from __future__ import annotations
@@ -198,11 +199,33 @@ def pieces() -> dict:
     }
 
 
+def guard_pieces() -> dict:
+    """The guard's check of a float64 ``Measurement`` (``GuardedLaw._checked``, what ``step``
+    does before the law's arithmetic and ``step_floats`` does not): the five joint fields of
+    ``ch4_neural`` (written out) and the three fields of ``lpv_wu96`` (the general loop)."""
+    import numpy as np
+
+    import runtime
+    from runtime.laws.base import Measurement
+    neural = runtime.load(ROOT / "artifacts" / "ch4_neural.h5", allow_unverified=True)
+    wu96 = runtime.load(ROOT / "artifacts" / "lpv_wu96.h5", allow_unverified=True)
+    joint = Measurement(*(0.04 * np.random.default_rng(0).standard_normal((5, 3))))
+    zero = np.zeros(2)
+    general = Measurement(zero, zero, zero, zero, zero, rho=np.array([0.3]),
+                          rho_dot=np.array([-0.2]), y=np.array([0.01, -0.02]))
+    return {
+        "empty function call": lambda: None,
+        "_checked, the five joint fields (ch4_neural)": lambda: neural._checked(joint),
+        "_checked, y, rho, rho_dot (lpv_wu96, the general loop)": lambda: wu96._checked(general),
+    }
+
+
 def child_pieces(name: str, steps: int) -> None:
     """The timed blocks of :func:`pieces` or :func:`neural_pieces` (run under valgrind)."""
     import runtime.artifact
     runtime.artifact.MAX_SECONDS = 1e6        # the read's time limit is not for valgrind's pace
-    table = {"ch4_neural": neural_pieces, "ch2_hinf": ch2_pieces}.get(name, pieces)()
+    table = {"ch4_neural": neural_pieces, "ch2_hinf": ch2_pieces,
+             "guard": guard_pieces}.get(name, pieces)()
     for name, call in table.items():
         for _ in range(20):
             call()
@@ -240,7 +263,7 @@ def main():
     ap.add_argument("names", nargs="*", default=list(NAMES))
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--baseline", type=Path)
-    ap.add_argument("--pieces", choices=("ch3_lpv_of", "ch4_neural", "ch2_hinf"),
+    ap.add_argument("--pieces", choices=("ch3_lpv_of", "ch4_neural", "ch2_hinf", "guard"),
                     help="count the parts of one step of this law instead")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
