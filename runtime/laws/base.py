@@ -222,7 +222,10 @@ class GuardedLaw:
         self._names = tuple(name for name, _ in self._inputs)
         self._fields = attrgetter(*self._names) if len(self._names) > 1 else \
             (lambda m, get=attrgetter(self._names[0]): (get(m),))
-        self._shapes = tuple((size,) for _, size in self._inputs)
+        self._field_sizes = tuple(size for _, size in self._inputs)
+        sizes = {size for _, size in self._inputs}
+        self._joint_size = sizes.pop() if self._names == JOINT_FIELDS and len(sizes) == 1 \
+            else None
 
     def advance(self, t: float, m: Measurement) -> Advance:
         """The law's output and next state for one checked sample; must not change ``self``.
@@ -254,22 +257,50 @@ class GuardedLaw:
         return self._checked(measurement)[0]
 
     def _checked(self, measurement: Measurement, ndarray=_NDARRAY, float64=FLOAT64,
-                 isfinite=_isfinite, flat=chain.from_iterable) -> tuple[Measurement, list[list]]:
+                 isfinite=_isfinite, flat=chain.from_iterable, len=len
+                 ) -> tuple[Measurement, list[list]]:
         """The checked measurement (:meth:`checked`) and its fields as lists of floats.  (The
         keyword defaults only bind module names as locals for the hot path.)"""
         if type(measurement) is not Measurement and not isinstance(measurement, Measurement):
             raise MeasurementError(f"measurement is {type(measurement).__name__}, expected a "
                                    f"runtime.laws.base.Measurement")
+        n = self._joint_size
+        if n is not None:                         # the five joint fields, written out
+            q, qd, q_ref, qd_ref, qdd_ref = given = self._fields(measurement)
+            if (type(q) is ndarray and type(qd) is ndarray and type(q_ref) is ndarray
+                    and type(qd_ref) is ndarray and type(qdd_ref) is ndarray
+                    and q.dtype is float64 and qd.dtype is float64 and q_ref.dtype is float64
+                    and qd_ref.dtype is float64 and qdd_ref.dtype is float64):
+                values = [a := q.tolist(), b := qd.tolist(), c := q_ref.tolist(),
+                          d := qd_ref.tolist(), e := qdd_ref.tolist()]
+                # The shape by the lists' lengths and the sum: ``tolist`` of a float64 array
+                # gives floats only for one dimension, lists for two or more (the sum then
+                # raises TypeError, as len does on the float of a 0-d array).
+                try:
+                    if len(a) == n and len(b) == n and len(c) == n and len(d) == n \
+                            and len(e) == n:
+                        if not isfinite(sum(flat(values))):   # a finite total: all finite
+                            refuse_non_finite(self._names, given, "")
+                        return measurement, values
+                except TypeError:
+                    pass
+            return self._checked(self._converted(measurement, given))
         given = self._fields(measurement)
         values = []
         append = values.append
-        for value, shape in zip(given, self._shapes):
-            if type(value) is not ndarray or value.dtype is not float64 or value.shape != shape:
-                return self._checked(self._converted(measurement, given))
-            append(value.tolist())
-        if not isfinite(sum(flat(values))):          # a finite total: every entry finite
-            refuse_non_finite(self._names, given, "")
-        return measurement, values
+        try:        # TypeError: len of a 0-d array's float, the sum of lists (2 or more dims)
+            for value, size in zip(given, self._field_sizes):
+                if type(value) is not ndarray or value.dtype is not float64 \
+                        or len(floats := value.tolist()) != size:
+                    break
+                append(floats)
+            else:
+                if not isfinite(sum(flat(values))):  # a finite total: every entry finite
+                    refuse_non_finite(self._names, given, "")
+                return measurement, values
+        except TypeError:
+            pass
+        return self._checked(self._converted(measurement, given))
 
     def _converted(self, measurement: Measurement, given) -> Measurement:
         """``measurement`` with the fields the law reads as float64 arrays of their shapes."""
