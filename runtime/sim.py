@@ -470,7 +470,7 @@ def _float_step(controller, n: int, finite: bool = False) -> Callable | None:
 
 
 #: The methods of GuardedLaw's checked step, which a law on the float path must not override.
-_GUARDED_STEP = ("step", "step_floats", "output_floats", "output_finite_floats", "_advance_checked",
+_GUARDED_STEP = ("step", "step_floats", "output_floats", "output_finite_floats",
                  "_output_checked", "_command")
 
 

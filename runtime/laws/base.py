@@ -315,7 +315,8 @@ class GuardedLaw:
                 (t > self._previous_t) if self._previous_t is not None else t >= 0)):
             t = checked_time(t, self.stateful, self._previous_t)      # names what is wrong
         m, values = self._checked(measurement)
-        return self._advance_checked(t, m, values)
+        u, status = self._output_checked(t, m, values)
+        return self._command(u, status)
 
     def step_floats(self, t: float, values: tuple[list, ...]) -> Command:
         """:meth:`step` of a law with ``float_inputs`` on the fields of ``inputs`` given as
@@ -349,12 +350,6 @@ class GuardedLaw:
                 (t > self._previous_t) if self._previous_t is not None else t >= 0)):
             t = checked_time(t, self.stateful, self._previous_t)
         return self._output_checked(t, None, values)
-
-    def _advance_checked(self, t: float, m: Measurement | None, values) -> Command:
-        """The law's step on a checked sample (``m``, or only its ``values`` for a law with
-        ``float_inputs``) as a :class:`Command` (:meth:`_output_checked`)."""
-        u, status = self._output_checked(t, m, values)
-        return self._command(u, status)
 
     def _command(self, u, status: dict) -> Command:
         """The command of a checked step's u and status: u as an array, clipped to
