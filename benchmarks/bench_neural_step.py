@@ -13,13 +13,11 @@ artifact's last case (``with_disturbance``, 4 s at 1 kHz, RK4) with ``runtime.si
 this tree and in that one, in alternating fresh processes (``--rounds``), and prints the best
 CPU time of each and the largest differences of q(t) and τ(t) between the two trees' runs.
 
-With ``--count`` it counts instead, under valgrind's callgrind, the instructions per call of
-the parts of one step (:func:`pieces`, 200 calls per block between two ``time.perf_counter``
-calls, dumped by ``--dump-before=time_perf_counter`` as in ``count_law_instructions.py``), with
-Θ on the boundary of the region so that the projection and the clip act.
+The instructions per part of one step, both paths: ``count_law_instructions.py --pieces
+ch4_neural``.
 
 Usage:  OPENBLAS_NUM_THREADS=1 PYTHONPATH=. python benchmarks/bench_neural_step.py
-        [--repeats R] [--baseline DIR --rounds K] [--count]
+        [--repeats R] [--baseline DIR --rounds K]
 """
 
 from __future__ import annotations
@@ -27,11 +25,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import itertools
-import math
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -115,85 +110,14 @@ def against_baseline(args) -> None:
           f"tau_baseline| {np.abs(tau - tau0).max():.3g} N m (of |tau| <= {np.abs(tau0).max():.3g})")
 
 
-def pieces() -> dict:
-    """The parts of one step of the book's path and of the block-product path, on one sample,
-    Θ on the boundary of the region."""
-    law = runtime.load(ARTIFACT, allow_unverified=True)
-    rng = np.random.default_rng(0)
-    values = tuple((0.04 * rng.standard_normal(3)).tolist() for _ in range(5))
-    theta = rng.standard_normal(law.theta0.size)
-    theta *= math.sqrt((law.M_theta + law.delta) / theta.dot(theta))
-    weights = theta.tolist()
-    law.commit(weights)
-    times = itertools.count(1)
-
-    def step_floats(book: bool):
-        law._book = book
-        law.step_floats(next(times) * law.dt, values)
-        law.commit(weights)
-
-    def advance_floats(book: bool):
-        law._book = book
-        law.advance_floats(0.0, values)
-
-    return {
-        "empty function call": lambda: None,
-        "step_floats, book's path (Θ put back)": lambda: step_floats(True),
-        "step_floats, block-product path (Θ put back)": lambda: step_floats(False),
-        "advance_floats, book's path": lambda: advance_floats(True),
-        "advance_floats, block-product path": lambda: advance_floats(False),
-        "_advance_book": lambda: law._advance_book(values, weights),
-        "_advance21": lambda: law._advance21(values, weights),
-        "torque kernel (unchecked_torque)": lambda: law.nominal.unchecked_torque(*values[:4]),
-    }
-
-
-def child_count(steps: int) -> None:
-    """The timed blocks of :func:`pieces` (run under valgrind)."""
-    for name, call in pieces().items():
-        for _ in range(20):
-            call()
-        time.perf_counter()
-        for _ in range(steps):
-            call()
-        time.perf_counter()
-        print(name, flush=True)
-
-
-def count(steps: int) -> None:
-    """Instructions per call of every piece, under callgrind (module docstring)."""
-    with tempfile.TemporaryDirectory() as out:
-        env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
-        run = subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}/cg",
-                              "--dump-before=time_perf_counter", sys.executable, __file__,
-                              "--count-child", "--steps", str(steps)], env=env,
-                             capture_output=True, text=True)
-        if run.returncode:
-            raise SystemExit(f"valgrind failed:\n{run.stderr[-2000:]}")
-        print(f"instructions per call (callgrind, {steps} calls per block)")
-        print("| part | k instructions |\n|---|---|")
-        for i, name in enumerate(run.stdout.splitlines()):      # dump 1: start-up
-            text = Path(out, f"cg.{2 * i + 2}").read_text()
-            total = next(int(line.split()[1]) for line in text.splitlines()
-                         if line.startswith(("summary:", "totals:")))
-            print(f"| {name} | {total / steps / 1e3:.1f} |")
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=60)
     ap.add_argument("--baseline", type=Path)
     ap.add_argument("--rounds", type=int, default=2)
-    ap.add_argument("--count", action="store_true", help="instructions per part, callgrind")
-    ap.add_argument("--steps", type=int, default=200, help="calls per block with --count")
     ap.add_argument("--raw", action="store_true", help=argparse.SUPPRESS)
-    ap.add_argument("--count-child", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
-    if args.count_child:
-        child_count(args.steps)
-    elif args.count:
-        count(args.steps)
-    elif args.raw:
+    if args.raw:
         print(json.dumps(simulated()))
     elif args.baseline is not None:
         against_baseline(args)

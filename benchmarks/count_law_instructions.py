@@ -81,13 +81,25 @@ def neural_pieces() -> dict:
     weights = law._weights
     z = np.ones(law._block.shape[1])
     times = itertools.count(1)
-    t_of = lambda: next(times) * law.dt   # noqa: E731
+
+    def step_floats(book: bool):
+        law._book = book
+        law.step_floats(next(times) * law.dt, values)
+        law.commit(weights)                        # Θ put back: it stays on the boundary
+
+    def advance_floats(book: bool):
+        law._book = book
+        law.advance_floats(0.0, values)
+
     return {
         "empty function call": lambda: None,
-        "step_floats, then Θ put back (it stays on the boundary)":
-            lambda: (law.step_floats(t_of(), values), law.commit(weights)),
-        "advance_floats": lambda: law.advance_floats(0.0, values),
-        "_advance21 (the book's 21 weights on floats)": lambda: law._advance21(values, weights),
+        "step_floats, book's path (_advance_book)": lambda: step_floats(True),
+        "step_floats, block-product path (_advance21)": lambda: step_floats(False),
+        "advance_floats, book's path": lambda: advance_floats(True),
+        "advance_floats, block-product path": lambda: advance_floats(False),
+        "_advance_book (no numpy call)": lambda: law._advance_book(values, weights),
+        "_advance21 (the 21 weights on floats, one block product)":
+            lambda: law._advance21(values, weights),
         "_terms (the numpy path: torque, dt Φ, ΘᵀdtΦ)": lambda: law._terms(values, theta),
         "torque kernel": lambda: law.nominal.unchecked_torque(*values[:4]),
         "numpy: block product (57 x 22)": lambda: law._block.dot(z),
