@@ -290,6 +290,11 @@ class NeuralHinfLaw(GuardedLaw):
         """Θ(0): a list of floats on the written-out path (:meth:`_advance21`), else an array."""
         return self.theta0.tolist() if self._written else self.theta0.copy()
 
+    #: (Θ⁺, Θ⁺ᵀΘ⁺) of the last written-out step that did not scale Θ⁺ to the ball: the same
+    #: sum in the same order as the next step's ΘᵀΘ, reused when that Θ⁺ (the same list) was
+    #: committed; any other committed Θ (a reset, a refused sample's old Θ) is summed anew.
+    _norm2_of: tuple[list, float] | None = None
+
     def commit(self, state) -> None:
         self._weights = state
 
@@ -412,9 +417,14 @@ class NeuralHinfLaw(GuardedLaw):
         c = self._rate_scale
         g1, g2, g3 = c * u1, c * u2, c * u3
         outward = g1 * d1 + g2 * d2 + g3 * d3
-        norm2 = (t0 * t0 + t1 * t1 + t2 * t2 + t3 * t3 + t4 * t4 + t5 * t5 + t6 * t6 + t7 * t7
-                 + t8 * t8 + t9 * t9 + t10 * t10 + t11 * t11 + t12 * t12 + t13 * t13 + t14 * t14
-                 + t15 * t15 + t16 * t16 + t17 * t17 + t18 * t18 + t19 * t19 + t20 * t20)
+        known = self._norm2_of
+        if known is not None and known[0] is weights:   # ΘᵀΘ summed by the last step, as here
+            norm2 = known[1]
+        else:
+            norm2 = (t0 * t0 + t1 * t1 + t2 * t2 + t3 * t3 + t4 * t4 + t5 * t5 + t6 * t6
+                     + t7 * t7 + t8 * t8 + t9 * t9 + t10 * t10 + t11 * t11 + t12 * t12
+                     + t13 * t13 + t14 * t14 + t15 * t15 + t16 * t16 + t17 * t17 + t18 * t18
+                     + t19 * t19 + t20 * t20)
         M_theta, delta = self.M_theta, self.delta
         if norm2 > M_theta and outward > 0:            # (4.7) at the boundary: Θ b + dt Φ
             b = 1.0 - (norm2 - M_theta) * outward / (delta * norm2)
@@ -441,6 +451,9 @@ class NeuralHinfLaw(GuardedLaw):
         if n2 > radius2:                                   # the ball, as clip_to_ball
             scale = math.sqrt(radius2 / n2)
             stepped = [x * scale for x in stepped]
+            self._norm2_of = None
+        else:                       # the next step's ΘᵀΘ if this Θ⁺ is the one committed
+            self._norm2_of = (stepped, n2)
         (v1, v2, v3), (a1, a2, a3) = values[3:]
         return self._torque3(values, (v1 + l1, v2 + l2, v3 + l3), (a1 + m1, a2 + m2, a3 + m3),
                              (d1, d2, d3), (f1, f2, f3), s1, s2, s3, error2), stepped

@@ -387,6 +387,62 @@ def test_neural_book_path_refuses_as_the_guard_does():
     law.step(law.dt, ms[1])                                     # the same time is accepted
 
 
+def test_neural_reused_norm_is_the_committed_thetas_own():
+    """ΘᵀΘ carried from one written-out step to the next (``_norm2_of``) is the committed Θ's
+    own sum, bit for bit, and is not used for a Θ the law did not just give: after a refused
+    sample, a reset or a Θ committed from outside, the commands equal a law that sums ΘᵀΘ at
+    every step (the carried value dropped before each step), bit for bit.  The region (M_θ,
+    δ) is one where Θ crosses M_θ without reaching the ball, so the carried value decides
+    the projection (4.7) on some steps."""
+    from runtime.errors import MeasurementError
+    law, plain = _neural_variant(), _neural_variant()
+    law.M_theta = plain.M_theta = 1e-3
+    law.delta = plain.delta = 0.1
+    ms = samples(3, 160, seed=37)
+    for m in ms:
+        m.q[:] *= 10
+        m.qd[:] *= 10
+    bad = dataclasses.replace(ms[0], qd=np.array([1e200, 0.0, 0.0]))
+    for each in (law, plain):
+        each.reset()
+    reused = beyond = 0
+    swapped = False
+    for k, m in enumerate(ms):
+        t = k * law.dt
+        if k in (40, 100):
+            for each in (law, plain):
+                with pytest.raises(MeasurementError):
+                    each.step(t, bad)
+        if k >= 60 and not swapped and law._norm2_of is not None:   # a Θ from outside,
+            swapped = True                                  # while a carried value is held
+            outside = (0.5 * law.theta).tolist()
+            for each in (law, plain):
+                each.commit(list(outside))
+        known = law._norm2_of
+        if known is not None and known[0] is law._weights:
+            assert known[1] == sum(x * x for x in law._weights)    # the same order of terms
+            reused += 1
+            beyond += known[1] > law.M_theta
+        plain._norm2_of = None
+        assert np.array_equal(law.step(t, m).u, plain.step(t, m).u)
+    assert law._weights == plain._weights
+    assert swapped and reused >= 10 and beyond >= 5     # carried, and deciding (4.7)
+    # Read only for the very list it was summed from: a wrong value held for the committed
+    # list changes the step where (4.7) bends it, the same wrong value held for an equal copy
+    # does not.
+    decided = False
+    for m in ms:
+        values = tuple(getattr(m, f).tolist() for f in JOINT_FIELDS)
+        law._norm2_of = None
+        honest = law.advance_floats(0.0, values).state
+        law._norm2_of = (law._weights, 123.0)
+        used = law.advance_floats(0.0, values).state
+        law._norm2_of = (list(law._weights), 123.0)
+        assert law.advance_floats(0.0, values).state == honest
+        decided |= used != honest
+    assert decided
+
+
 def plain_phase_neural_update(law, m, x, Y, s):
     """Eq. (5.29) with numpy, the form of the law before its networks ran on floats: ζ from
     the hidden layers' weights and biases, Ξ formed, τ = Ȳθ0 + ΞΘ − σT12⁻¹(R⁻¹s + k sgn s),
