@@ -13,12 +13,8 @@ import pytest
 from runtime.integration import _step3, rk4_step3_scalars
 from runtime.robots import PlanarArm
 from runtime.robots.planar_kernels import constants3, model3, solve3
+from tests.unit.test_regressor_kernel import random_arm
 
-
-def random_arm(rng):
-    return PlanarArm(rng.uniform(0.2, 2.0, 3), rng.uniform(0.1, 0.5, 3), [0.05, 0.04, 0.03],
-                     rng.uniform(1e-3, 1e-2, 3), viscous_friction=rng.uniform(0, 0.1, 3),
-                     gravity=float(rng.choice([0.0, 9.81])), payload=0.1)
 
 
 def model_then_ldl(arm, q, qd, tau):

@@ -23,17 +23,11 @@ import runtime
 from runtime.disturbance import GaussianSine
 from runtime.errors import MeasurementError
 from runtime.laws.base import Measurement
-from runtime.robots import PlanarArm
 from runtime.robots.planar_kernels import _torque3, constants3
 from runtime.sim import _DisturbanceSamples, _ReferenceSamples
 from runtime.trajectory import QuinticTrajectory
+from tests.unit.test_regressor_kernel import random_arm
 from tests.unit.test_sim_overhead import ARTIFACTS
-
-
-def random_arm(rng, n=3):
-    return PlanarArm(rng.uniform(0.2, 2.0, n), rng.uniform(0.1, 0.5, n), [0.05, 0.04, 0.03][:n],
-                     rng.uniform(1e-3, 1e-2, n), viscous_friction=rng.uniform(0, 0.1, n),
-                     gravity=float(rng.choice([0.0, 9.81])), payload=0.1)
 
 
 @pytest.mark.parametrize("seed", range(3))

@@ -30,9 +30,10 @@ def matrix_regressor(arm, q, qd, v, a):
     return Y
 
 
-def random_arm(rng):
-    return PlanarArm(rng.uniform(0.2, 2.0, 3), rng.uniform(0.1, 0.5, 3), [0.05, 0.04, 0.03],
-                     rng.uniform(1e-3, 1e-2, 3), viscous_friction=rng.uniform(0, 0.1, 3),
+def random_arm(rng, n=3):
+    """A planar arm of ``n`` links with random lengths, masses, inertias and friction."""
+    return PlanarArm(rng.uniform(0.2, 2.0, n), rng.uniform(0.1, 0.5, n), [0.05, 0.04, 0.03][:n],
+                     rng.uniform(1e-3, 1e-2, n), viscous_friction=rng.uniform(0, 0.1, n),
                      gravity=float(rng.choice([0.0, 9.81])), payload=0.1)
 
 
